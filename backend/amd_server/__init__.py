@@ -1,0 +1,1 @@
+"""The FastAPI backend of AMD Studio (no torch)."""

@@ -1,0 +1,1 @@
+"""AMD Studio: autoregressive motion diffusion on real mocap (Python reference of the contract)."""

@@ -1,0 +1,74 @@
+"""`amd`: the project's jobs as subcommands."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def _prepare(args: argparse.Namespace) -> int:
+    from .data.prepare import prepare
+    from .data.studio_data import write_studio_data
+
+    out = prepare(Path(args.data_dir) if args.data_dir else None, workers=args.workers)
+    written = write_studio_data(out)
+    print(f"studio data: {written}")
+    return 0
+
+
+def _serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from amd_server.app import create_app
+    from amd_server.settings import Settings
+
+    s = Settings.from_env()
+    settings = Settings(
+        host=args.host or s.host,
+        port=args.port or s.port,
+        static_dir=Path(args.static) if args.static else s.static_dir,
+    )
+    app = create_app(settings)
+    print(f"amd serve: http://{settings.host}:{settings.port}/ (Ctrl-C to stop)", flush=True)
+    uvicorn.run(app, host=settings.host, port=settings.port, log_level="warning")
+    return 0
+
+
+def _vectors(args: argparse.Namespace) -> int:
+    from .vectors import write_vectors
+
+    for path in write_vectors(Path(args.out)):
+        print(f"wrote {path}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="amd", description="AMD Studio: mocap -> features -> model -> studio")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    sp = sub.add_parser("prepare", help="convert the corpus into training data (cached)")
+    sp.add_argument("--data-dir", help="corpus folder (default: $AMD_DATA_DIR or ../shared/data)")
+    sp.add_argument("--workers", type=int, default=None, help="processes (default: 2)")
+    sp.set_defaults(func=_prepare)
+
+    ss = sub.add_parser("serve", help="serve the studio and the API")
+    ss.add_argument("--host", default=None, help="bind address (default 127.0.0.1)")
+    ss.add_argument("--port", type=int, default=None, help="port (default 8000)")
+    ss.add_argument("--static", default=None, help="built studio folder (default web/dist)")
+    ss.set_defaults(func=_serve)
+
+    sv = sub.add_parser("vectors", help="write the cross-language golden vectors")
+    sv.add_argument("--out", default="testdata", help="folder (default testdata)")
+    sv.set_defaults(func=_vectors)
+
+    args = p.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except (FileNotFoundError, ValueError) as e:
+        print(f"amd {args.command}: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""The contract in numpy: skeleton, features, recovery. Imports neither torch nor onnxruntime."""

@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Installs whatever is missing: the Python venv with the `amd` package, the npm workspaces and, with
+# `--browser`, Debian's chromium for Playwright. Each step is skipped when its inputs are unchanged.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+want_browser=0
+[ "${1:-}" = "--browser" ] && want_browser=1
+
+stamp_py=".venv/.installed-$(sha256sum pyproject.toml | cut -c1-16)"
+if [ ! -f "$stamp_py" ]; then
+  echo "setup: Python venv (.venv)"
+  [ -x .venv/bin/python ] || python3 -m venv .venv
+  .venv/bin/python -m pip install --quiet --upgrade pip
+  .venv/bin/python -m pip install --quiet -e ".[test]"
+  rm -f .venv/.installed-* && touch "$stamp_py"
+fi
+
+stamp_npm="node_modules/.installed-$(cat package.json package-lock.json web/package.json e2e/package.json | sha256sum | cut -c1-16)"
+if [ ! -f "$stamp_npm" ]; then
+  echo "setup: npm workspaces (node_modules)"
+  npm ci --no-audit --no-fund --loglevel=error
+  rm -f node_modules/.installed-* && touch "$stamp_npm"
+fi
+
+if [ "$want_browser" = 1 ] && [ ! -x /usr/bin/chromium ]; then
+  echo "setup: Debian chromium (apt-get)"
+  sudo_cmd=""
+  [ "$(id -u)" = 0 ] || sudo_cmd="sudo"
+  $sudo_cmd apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq chromium >/dev/null
+fi
