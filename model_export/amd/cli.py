@@ -19,7 +19,6 @@ def _prepare(args: argparse.Namespace) -> int:
 
 def _serve(args: argparse.Namespace) -> int:
     import uvicorn
-
     from amd_server.app import create_app
     from amd_server.settings import Settings
 

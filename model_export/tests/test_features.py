@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from amd.core.features import (
     canonicalize,
     facing_headings,

@@ -15,6 +15,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import shutil
 import sys
 import time
@@ -35,10 +36,10 @@ from ..core.features import (
     uniform_skeleton,
 )
 from ..core.skeleton import FEATURE_SLICES, FPS, N_FEATURES, Skeleton
-from .bvh_take import read_amc_take, read_bvh_take
 from .corpus import REPO_ROOT, RawTake, corpus_hash, data_dir, iter_raw_takes
 from .labels import captions_for
 from .mocap_errors import MocapError
+from .retarget import read_amc_take, read_bvh_take
 
 
 @dataclass(frozen=True)
@@ -329,8 +330,15 @@ def build_report(
             },
         },
         "skipped": skipped,
-        "skipped_by_reason": dict(Counter(s["reason"].split(": ", 1)[-1].split(" (")[0][:60] for s in skipped)),
+        "skipped_by_reason": dict(Counter(_reason_kind(s["reason"]) for s in skipped)),
     }
+
+
+def _reason_kind(reason: str) -> str:
+    """A reason without its file name and numbers, to count skipped takes by kind."""
+    return re.sub(
+        r"\d+(\.\d+)?", "N", reason.split(": ", 1)[-1] if ".bvh: " in reason or ".amc: " in reason else reason
+    )
 
 
 def print_report(r: dict, cached: bool) -> None:

@@ -26,7 +26,11 @@ def pick_showcase(takes: list[dict]) -> list[dict]:
     chosen = []
     for source, content, style in SHOWCASE:
         matches = sorted(
-            (t for t in takes if t["source"] == source and t["content"] == content and (not style or t["style"] == style)),
+            (
+                t
+                for t in takes
+                if t["source"] == source and t["content"] == content and (not style or t["style"] == style)
+            ),
             key=lambda t: t["id"],
         )
         if matches:
