@@ -9,7 +9,7 @@ import csv
 import hashlib
 import os
 import tarfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -47,8 +47,16 @@ class RawTake:
     text: str
     asf_text: str  # the subject's skeleton for AMC, "" for BVH
     fps: float  # true capture rate (0 = as the BVH states)
-    label: TakeLabel | None  # None: calibration take, not an action
+    label: TakeLabel | None  # None: calibration take, or no label (label_error says why)
     duplicate_of: str = ""
+    label_error: str = ""
+
+
+def _labelled(make_label: Callable[[str], TakeLabel | None], key: str) -> tuple[TakeLabel | None, str]:
+    try:
+        return make_label(key), ""
+    except (KeyError, ValueError):
+        return None, f"{key}: no label for this take in the committed tables"
 
 
 def _members(archive: Path) -> Iterator[tuple[str, str]]:
@@ -67,12 +75,12 @@ def _amc_takes(archive: Path, source: str, rates: dict[str, float]) -> Iterator[
     def make(name: str, text: str, subject: str) -> RawTake:
         take = Path(name).stem
         if source == "cmu-dance":
-            label: TakeLabel | None = label_cmu_dance(take)
+            label, err = _labelled(label_cmu_dance, take)
             fps = 60.0 if take.startswith(CMU_DANCE_60HZ) else 120.0
         else:
-            label = label_cmu_action(take)
+            label, err = _labelled(label_cmu_action, take)
             fps = rates.get(take, 120.0)
-        return RawTake(source, Path(name).name, "amc", text, asf[subject], fps, label)
+        return RawTake(source, Path(name).name, "amc", text, asf[subject], fps, label, label_error=err)
 
     for name, text in _members(archive):
         base = Path(name).name
@@ -89,7 +97,7 @@ def _amc_takes(archive: Path, source: str, rates: dict[str, float]) -> Iterator[
                 waiting.setdefault(subject, []).append((name, text))
     for subject, items in waiting.items():
         for n, t in items:  # no skeleton: let the reader say so
-            yield RawTake(source, Path(n).name, "amc", t, "", 120.0, None)
+            yield RawTake(source, Path(n).name, "amc", t, "", 120.0, None, label_error="no ASF")
         del subject
 
 
@@ -100,14 +108,16 @@ def iter_raw_takes(root: Path | None = None) -> Iterator[RawTake]:
         for name, text in _members(root / "bandai-namco" / f"{ds}.tar.xz"):
             if name.endswith(".bvh"):
                 base = Path(name).name
-                yield RawTake("bandai", base, "bvh", text, "", 0.0, label_bandai(base))
+                label, err = _labelled(label_bandai, base)
+                yield RawTake("bandai", base, "bvh", text, "", 0.0, label, label_error=err)
     yield from _amc_takes(root / "cmu-dance" / "asf-amc.tar.xz", "cmu-dance", {})
     for arch in ("cgspeed-bvh", "max-bvh"):
         for name, text in _members(root / "cmu-dance" / f"{arch}.tar.xz"):
             if name.endswith(".bvh"):
                 take = Path(name).stem
                 dup = DUPLICATE_FORMAT_TAKES.get(name, "")
-                yield RawTake("cmu-dance", Path(name).name, "bvh", text, "", 0.0, label_cmu_dance(take), dup)
+                label, err = _labelled(label_cmu_dance, take)
+                yield RawTake("cmu-dance", Path(name).name, "bvh", text, "", 0.0, label, dup, err)
     rates = {}
     with open(root / "cmu-actions" / "takes.csv", newline="") as f:
         for row in csv.DictReader(f):

@@ -12,6 +12,7 @@ half-written; a second run with the same key only reads the report.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -164,7 +165,7 @@ def prepare(root: Path | None = None, workers: int | None = None, quiet: bool = 
     with get_context("fork").Pool(workers) as pool:
         it = pool.imap(_convert, iter_raw_takes(root), chunksize=8)
         for c in tqdm(it, desc="reading takes", unit="take", disable=quiet, file=sys.stderr):
-            c.raw = RawTake(c.raw.source, c.raw.name, c.raw.fmt, "", "", c.raw.fps, c.raw.label, c.raw.duplicate_of)
+            c.raw = dataclasses.replace(c.raw, text="", asf_text="")  # the texts are done with
             converted.append(c)
 
     skipped: list[dict] = [
@@ -175,7 +176,8 @@ def prepare(root: Path | None = None, workers: int | None = None, quiet: bool = 
         if c.joints is None:
             continue
         if c.raw.label is None:
-            skipped.append({"take": c.raw.name, "source": c.raw.source, "reason": "calibration take"})
+            reason = c.raw.label_error or "calibration take"
+            skipped.append({"take": c.raw.name, "source": c.raw.source, "reason": reason})
         elif c.raw.duplicate_of:
             skipped.append(
                 {
@@ -266,20 +268,38 @@ def prepare(root: Path | None = None, workers: int | None = None, quiet: bool = 
     tmp = out.with_name(out.name + f".tmp{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
+    try:
+        _write(tmp, features, joints_all, mean, std, skeleton, takes, windows, pairs)
+        report = build_report(takes, windows, pairs, skipped, converted, round_trip_mm, time.time() - t0, out.name)
+        (tmp / "report.json").write_text(json.dumps(report, indent=1) + "\n")
+        if out.exists():
+            shutil.rmtree(out)
+        tmp.rename(out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)  # nothing half-written stays in the cache
+        raise
+    if not quiet:
+        print_report(report, cached=False)
+    return out
+
+
+def _write(
+    tmp: Path,
+    features: np.ndarray,
+    joints_all: list[np.ndarray],
+    mean: np.ndarray,
+    std: np.ndarray,
+    skeleton: Skeleton,
+    takes: list[dict],
+    windows: list[list[int]],
+    pairs: list[list[int]],
+) -> None:
     np.savez(tmp / "motion.npz", features=features, joints=np.concatenate(joints_all))
     np.savez(tmp / "stats.npz", mean=mean.astype(np.float32), std=std.astype(np.float32))
     skeleton.save(tmp / "skeleton.json")
     (tmp / "index.json").write_text(
         json.dumps({"config": asdict(CONFIG), "takes": takes, "windows": windows, "pairs": pairs})
     )
-    report = build_report(takes, windows, pairs, skipped, converted, round_trip_mm, time.time() - t0, out.name)
-    (tmp / "report.json").write_text(json.dumps(report, indent=1) + "\n")
-    if out.exists():
-        shutil.rmtree(out)
-    tmp.rename(out)
-    if not quiet:
-        print_report(report, cached=False)
-    return out
 
 
 def build_report(
