@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import pytest
-from fastapi.testclient import TestClient
-
 from amd_server.app import CSP, create_app
 from amd_server.settings import Settings
+from fastapi.testclient import TestClient
 
 
 @pytest.fixture()
