@@ -7,7 +7,18 @@ import tseslint from 'typescript-eslint';
 
 export default defineConfig(
   {
-    ignores: ['**/node_modules/', 'web/dist/', 'web/public/', 'e2e/test-results/', 'e2e/playwright-report/'],
+    ignores: [
+      '**/node_modules/',
+      '.venv/',
+      '.cache/',
+      'model_export/',
+      'backend/',
+      'testdata/',
+      'web/dist/',
+      'web/public/',
+      'e2e/test-results/',
+      'e2e/playwright-report/',
+    ],
   },
   js.configs.recommended,
   tseslint.configs.strictTypeChecked,

@@ -63,15 +63,31 @@ GESTURE_CONTENTS = ("bow", "bye", "byebye", "guide", "call", "respond", "raise-u
 CACHE_ROOT = REPO_ROOT / ".cache" / "prepare"
 
 
+# The code whose behaviour shapes the output: a change to any of these makes a new cache key.
+PIPELINE_CODE = (
+    "core/features.py",
+    "core/rotation.py",
+    "core/skeleton.py",
+    "data/asf_amc.py",
+    "data/bvh.py",
+    "data/cmu_actions_labels.csv",
+    "data/corpus.py",
+    "data/joins.py",
+    "data/labels.py",
+    "data/mocap_errors.py",
+    "data/prepare.py",
+    "data/retarget.py",
+)
+
+
 def code_hash() -> str:
-    """Hash of the code that shapes the output: amd.core and amd.data sources and committed tables."""
+    """Hash of CONFIG and the pipeline's code and committed tables."""
     h = hashlib.sha256(json.dumps(asdict(CONFIG), sort_keys=True).encode())
     pkg = Path(__file__).resolve().parents[1]
-    for sub in ("core", "data"):
-        for f in sorted((pkg / sub).iterdir()):
-            if f.suffix in (".py", ".csv", ".json"):
-                h.update(f.name.encode())
-                h.update(f.read_bytes())
+    for rel in PIPELINE_CODE:
+        f = pkg / rel
+        h.update(rel.encode())
+        h.update(f.read_bytes() if f.is_file() else b"")
     return h.hexdigest()
 
 
