@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import tarfile
 from functools import cache
 from pathlib import Path
@@ -14,8 +13,8 @@ from amd.data.asf_amc import amc_bone_positions, parse_amc, parse_asf
 from amd.data.bvh import bvh_global_positions, parse_bvh
 from amd.data.mocap_errors import MocapError
 from amd.data.retarget import CMU_UNIT_M, read_amc_take, read_bvh_take
+from corpus_files import archive
 
-DATA = Path(os.environ.get("AMD_DATA_DIR", Path(__file__).resolve().parents[2].parent / "shared" / "data"))
 DANCE_SUBJECTS = ("05", "18", "55", "60", "61", "90", "143")
 # cmu-dance/README.md: femur and humerus lengths (units) per subject.
 FEMUR = {"05": 6.58, "18": 7.44, "55": 7.07, "60": 7.31, "61": 6.48, "90": 7.25, "143": 6.18}
@@ -35,14 +34,11 @@ def dance_files() -> dict[str, str]:
             return True
         return b.endswith(".asf") or b == "05_03.amc"
 
-    for archive, wanted in (
+    for rel, wanted in (
         ("cmu-dance/asf-amc.tar.xz", dance),
         ("cmu-dance/cgspeed-bvh.tar.xz", lambda b: b == "05_03.bvh"),
     ):
-        path = DATA / archive
-        if not path.exists():
-            pytest.skip(f"corpus archive {path} not present")
-        with tarfile.open(path, "r:xz") as tf:
+        with tarfile.open(archive(rel), "r:xz") as tf:
             for m in tf:
                 base = Path(m.name).name
                 if m.isfile() and wanted(base):
@@ -55,9 +51,7 @@ def dance_files() -> dict[str, str]:
 @cache
 def action_sample(n_subjects: int = 3, max_bytes: int = 400_000) -> dict[str, tuple[str, str, str]]:
     """{subject: (asf text, amc name, amc text)} for the first few cmu-actions subjects, streamed."""
-    path = DATA / "cmu-actions" / "asf-amc.tar.xz"
-    if not path.exists():
-        pytest.skip(f"corpus archive {path} not present")
+    path = archive("cmu-actions/asf-amc.tar.xz")
     asf: dict[str, str] = {}
     amc: dict[str, tuple[str, str]] = {}
     with tarfile.open(path, "r:xz") as tf:

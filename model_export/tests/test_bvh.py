@@ -2,35 +2,15 @@
 
 from __future__ import annotations
 
-import os
 import random
-import tarfile
 import time
-from functools import cache
-from pathlib import Path
 
 import numpy as np
 import pytest
 from amd.data.bvh import bvh_global_positions, euler_matrices, parse_bvh
 from amd.data.mocap_errors import MocapError
 from amd.data.retarget import read_bvh_take
-
-DATA = Path(os.environ.get("AMD_DATA_DIR", Path(__file__).resolve().parents[2].parent / "shared" / "data"))
-
-
-@cache
-def member(archive: str, suffix: str) -> tuple[str, str]:
-    """(base name, text) of the first member of DATA/archive whose name ends with `suffix`, streamed."""
-    path = DATA / archive
-    if not path.exists():
-        pytest.skip(f"corpus archive {path} not present")
-    with tarfile.open(path, "r:xz") as tf:
-        for m in tf:
-            if m.isfile() and m.name.endswith(suffix):
-                f = tf.extractfile(m)
-                assert f is not None
-                return Path(m.name).name, f.read().decode("utf-8")
-    raise FileNotFoundError(f"no member *{suffix} in {path}")
+from corpus_files import member
 
 
 def bandai() -> tuple[str, str]:

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from amd.data.bvh import euler_matrices
+from amd.data.bvh import euler_matrices, is_float
 from amd.data.mocap_errors import MocapError
 
 _DOF_NAMES = ("tx", "ty", "tz", "rx", "ry", "rz", "l")
@@ -444,7 +444,7 @@ def _amc_slow(
         try:
             vals.extend(map(float, toks[1:]))
         except ValueError:
-            bad = next(t for t in toks[1:] if not _is_float(t))
+            bad = next(t for t in toks[1:] if not is_float(t))
             raise MocapError(name, f"line {lineno}: frame {n_frames}: {bad[:40]!r} is not a number") from None
         start = column[head]
         cols.extend(range(start, start + n_vals))
@@ -459,14 +459,6 @@ def _amc_slow(
     data = np.zeros((n_frames, n_cols))
     data[np.asarray(frame_rows, dtype=np.intp), np.asarray(cols, dtype=np.intp)] = vals
     return data
-
-
-def _is_float(tok: str) -> bool:
-    try:
-        float(tok)
-    except ValueError:
-        return False
-    return True
 
 
 def _radians_to_degrees(data: np.ndarray, skeleton: AsfSkeleton, column: dict[str, int]) -> np.ndarray:

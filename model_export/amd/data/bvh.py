@@ -239,13 +239,13 @@ def _parse_rows_slowly(rows: list[str], first_line: int, n_channels: int, name: 
         try:
             out[frame] = [float(t) for t in toks]
         except ValueError:
-            bad = next(t for t in toks if not _is_float(t))
+            bad = next(t for t in toks if not is_float(t))
             raise MocapError(name, f"line {first_line + k}: frame {frame}: {_short(bad)} is not a number") from None
         frame += 1
     return out[:frame]
 
 
-def _is_float(tok: str) -> bool:
+def is_float(tok: str) -> bool:
     try:
         float(tok)
     except ValueError:
