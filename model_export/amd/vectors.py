@@ -187,7 +187,17 @@ def write_contract_vectors(out: Path) -> list[Path]:
         path = out / name
         path.write_text(json.dumps(doc, separators=(",", ":")) + "\n")
         written.append(path)
+    written.append(write_spec_vectors(out))
     return written
+
+
+def write_spec_vectors(out: Path) -> Path:
+    """The timeline spec validator's cases (from limits.json; no corpus needed), for pytest and vitest."""
+    from amd_server.spec_cases import spec_vectors_text
+
+    path = out / "spec_vectors.json"
+    path.write_text(spec_vectors_text())
+    return path
 
 
 def write_vectors(out: Path) -> list[Path]:

@@ -1,0 +1,143 @@
+"""The API routes: thin, each a few lines over the validator, the store and the shared dependencies.
+
+No `from __future__ import annotations` here: FastAPI reads the `Annotated[..., Depends(...)]` parameters at
+definition time, and some name dependencies local to `build_router`.
+"""
+
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Annotated, Literal, TypeVar
+
+from fastapi import APIRouter, Depends, Response, status
+from fastapi.responses import FileResponse, HTMLResponse
+from pydantic import BaseModel
+from starlette.concurrency import run_in_threadpool
+from starlette.convertors import Convertor, register_url_convertor
+
+from .body import JSON_MEDIA_TYPE, JsonBody, json_body
+from .clips import ClipRepository, StorageUnavailable
+from .deps import get_repo, rate_limited
+from .errors import ApiError, ProblemText, problem_responses
+from .ids import ClipIdFormat
+from .limits import Limits
+from .spec import SpecModels, validate_clip
+
+T = TypeVar("T")
+STORAGE_RETRY_AFTER_S = 1
+
+
+class _AnyText(Convertor[str]):
+    """The whole rest of the path, line feeds included: Starlette's `path` stops before a trailing one
+    (its `.*` and `$`), which would let `<id>%0A` reach the store as `<id>`."""
+
+    regex = r"[\s\S]*"
+
+    def convert(self, value: str) -> str:
+        return value
+
+    def to_string(self, value: str) -> str:
+        return value
+
+
+register_url_convertor("anytext", _AnyText())
+
+
+class Health(BaseModel):
+    status: Literal["ok"]
+
+
+class ClipCreated(BaseModel):
+    id: str
+    url: str
+
+
+async def _in_store(fn: Callable[..., T], *args: object) -> T:
+    try:
+        return await run_in_threadpool(fn, *args)
+    except StorageUnavailable as e:
+        raise ApiError("storage_unavailable", retry_after_s=STORAGE_RETRY_AFTER_S) from e
+
+
+def build_router(limits: Limits, texts: Mapping[str, ProblemText], index_html: Path) -> APIRouter:
+    models = SpecModels(limits)
+    id_format = ClipIdFormat(limits.clip_id)
+    clip_body = json_body(limits.clip_body_bytes, limits.json_max_depth)
+    router = APIRouter()
+
+    def problems(*codes: str) -> dict[int | str, dict]:
+        return problem_responses(texts, *codes, "internal")
+
+    @router.get("/api/health", responses=problems())
+    async def health() -> Health:
+        return Health(status="ok")
+
+    @router.get("/api/limits", responses=problems())
+    async def get_limits() -> Limits:
+        """Every limit, as in `limits.json`: the studio validates with the same numbers."""
+        return limits
+
+    @router.post(
+        "/api/clips",
+        status_code=status.HTTP_201_CREATED,
+        responses=problems(
+            "invalid_json",
+            "body_too_large",
+            "unsupported_media",
+            "validation_failed",
+            "rate_limited",
+            "storage_unavailable",
+        ),
+        openapi_extra={
+            "requestBody": {
+                "required": True,
+                "content": {JSON_MEDIA_TYPE: {"schema": {"$ref": "#/components/schemas/Clip"}}},
+            }
+        },
+    )
+    async def create_clip(
+        _: Annotated[None, Depends(rate_limited("clip_write"))],
+        body: Annotated[JsonBody, Depends(clip_body)],
+        repo: Annotated[ClipRepository, Depends(get_repo)],
+    ) -> ClipCreated:
+        """Stores a clip (spec and motion); answers only once it is durable on disk."""
+        violations = await run_in_threadpool(validate_clip, body.doc, limits)
+        if violations:
+            raise ApiError("validation_failed", errors=violations)
+        clip_id = await _in_store(repo.add, body.raw)
+        return ClipCreated(id=clip_id, url=f"/c/{clip_id}")
+
+    @router.get(
+        "/api/clips/{clip_id:anytext}",
+        response_class=Response,
+        responses={
+            status.HTTP_200_OK: {"model": models.Clip, "description": "The clip, byte for byte as it was stored"},
+            **problems("invalid_id", "clip_not_found", "rate_limited", "storage_unavailable"),
+        },
+    )
+    async def read_clip(
+        clip_id: str,
+        _: Annotated[None, Depends(rate_limited("clip_read"))],
+        repo: Annotated[ClipRepository, Depends(get_repo)],
+    ) -> Response:
+        if not id_format.matches(clip_id):
+            raise ApiError("invalid_id")  # before, and instead of, any query
+        stored = await _in_store(repo.get, clip_id)
+        if stored is None:
+            raise ApiError("clip_not_found")
+        return Response(stored, media_type=JSON_MEDIA_TYPE)
+
+    @router.get(
+        "/c/{clip_id:anytext}",
+        response_class=HTMLResponse,
+        responses={
+            status.HTTP_200_OK: {"description": "The studio, which then loads the clip"},
+            **problems("invalid_id"),
+        },
+    )
+    async def clip_page(clip_id: str) -> FileResponse:
+        """The studio page for a short link; the id's format is checked, the store is not asked."""
+        if not id_format.matches(clip_id):
+            raise ApiError("invalid_id")
+        return FileResponse(index_html, media_type="text/html")
+
+    return router

@@ -1,0 +1,48 @@
+"""Every backend test gets its own SQLite file and no stray AMD_* overrides from the caller's environment."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+
+import pytest
+from amd_server.app import create_app
+from amd_server.settings import Settings
+from fastapi import FastAPI
+from fastapi.testclient import TestClient
+from support import write_studio
+
+
+@pytest.fixture(autouse=True)
+def _isolated_store(tmp_path_factory, monkeypatch):
+    # Outside any static root: the server refuses a store that it would serve as a file.
+    monkeypatch.setenv("AMD_DB_PATH", str(tmp_path_factory.mktemp("store") / "clips.sqlite3"))
+    for name in ("AMD_LIMITS_PATH", "AMD_RATE_QUOTA", "AMD_CORS_ORIGINS"):
+        monkeypatch.delenv(name, raising=False)
+
+
+@pytest.fixture()
+def studio(tmp_path_factory):
+    return write_studio(tmp_path_factory.mktemp("studio"))
+
+
+@pytest.fixture()
+def make_app(studio) -> Callable[..., FastAPI]:
+    def make(**overrides) -> FastAPI:
+        return create_app(Settings(static_dir=studio, **overrides))
+
+    return make
+
+
+# Rate limits raised for the tests that send many requests; test_ratelimit uses the real quotas.
+RAISED_QUOTA = {"clip_write": 1_000_000, "clip_read": 1_000_000}
+
+
+@pytest.fixture()
+def app(make_app) -> FastAPI:
+    return make_app(rate_quota=RAISED_QUOTA)
+
+
+@pytest.fixture()
+def api(app) -> Iterator[TestClient]:
+    with TestClient(app) as c:
+        yield c
