@@ -121,6 +121,27 @@ def test_second_prepare_is_a_no_op(prepared):
     assert time.time() - t < 5
 
 
+def test_compound_pairs_are_stored_in_the_index_and_compound_npz_and_reported(prepared):
+    path, index, features, *_ = prepared
+    entry = index["compound_pairs"]
+    with np.load(path / "compound.npz") as m:
+        cf, cj = m["features"], m["joints"]
+    assert cf.dtype == np.float32 and cf.shape[1] == features.shape[1] and cj.shape[1:] == (22, 3)
+    assert entry["pairs"][-1]["feature_range"][1] == len(cf) and entry["pairs"][-1]["joint_range"][1] == len(cj)
+    for p in entry["pairs"]:
+        fa, fb = p["feature_range"]
+        ja, jb = p["joint_range"]
+        assert fb - fa == p["prev_len"] + p["cur_len"] and jb - ja == fb - fa + 1
+    report = json.loads((path / "report.json").read_text())["compound_pairs"]
+    for split in ("train", "test"):
+        s = report["splits"][split]
+        assert s["pairs"] == sum(p["split"] == split for p in entry["pairs"]) > 0
+        assert 0 < s["content_pairs_covered"] <= s["content_pairs_searched"] <= s["content_pairs"]
+        assert s["unsupported"] == entry["unsupported"][split]
+        assert s["peak_jerk"]["100"] <= report["jerk_threshold"]
+    assert report["seconds"] < 120  # of prepare's 3 minutes
+
+
 # ---------------------------------------------------------------- a small corpus with broken files
 
 
@@ -196,6 +217,18 @@ def test_broken_files_are_reported_by_name_and_the_others_converted(small_corpus
     assert {"05_03.amc", "02_01.amc", "131_01.bvh"} <= used
     assert "skipped" in capsys.readouterr().out
     assert [p.name for p in (tmp_path / "cache").iterdir()] == [out.name]
+
+
+def test_a_small_corpus_still_gets_a_compound_index(small_corpus, tmp_path, monkeypatch):
+    monkeypatch.setattr(prep, "CACHE_ROOT", tmp_path / "cache")
+    out = prep.prepare(small_corpus, workers=1, quiet=True)
+    entry = json.loads((out / "index.json").read_text())["compound_pairs"]
+    takes = json.loads((out / "index.json").read_text())["takes"]
+    with np.load(out / "compound.npz") as m:
+        assert len(m["features"]) == sum(p["prev_len"] + p["cur_len"] for p in entry["pairs"])
+    for p in entry["pairs"]:
+        assert takes[p["a"]]["split"] == takes[p["b"]]["split"] == p["split"]
+    assert "compound_pairs" in json.loads((out / "report.json").read_text())
 
 
 def test_a_crash_while_writing_leaves_nothing_in_the_cache(small_corpus, tmp_path, monkeypatch):

@@ -2,7 +2,8 @@
 
 Output (in `.cache/prepare/<key>/`, key = hash of the corpus bytes, this package's code and CONFIG):
   motion.npz     features (ΣF, 263) float32 and canonical joints (ΣT, 22, 3) float32, per-take offsets
-  index.json     takes (label, split, captions, frame ranges), windows, pairs
+  index.json     takes (label, split, captions, frame ranges), windows, pairs, compound_pairs (joins.py)
+  compound.npz   features (ΣF, 263) and joints (ΣT, 22, 3) float32 of the compound pairs, ranges in index.json
   stats.npz      feature mean and std of the training split (std floored)
   skeleton.json  the skeleton file (median bone lengths over the corpus)
   report.json    what `amd prepare` printed, as data
@@ -38,6 +39,7 @@ from ..core.features import (
 )
 from ..core.skeleton import FEATURE_SLICES, FPS, N_FEATURES, Skeleton
 from .corpus import REPO_ROOT, RawTake, corpus_hash, data_dir, iter_raw_takes
+from .joins import compound_pairs, print_section, report_section
 from .labels import captions_for
 from .mocap_errors import MocapError
 from .retarget import read_amc_take, read_bvh_take
@@ -276,6 +278,13 @@ def prepare(root: Path | None = None, workers: int | None = None, quiet: bool = 
         t["windows"] = list(range(first, len(windows)))
         pairs.extend([w, w + 1] for w in range(first, len(windows) - 1))
 
+    # Compound pairs: two takes of one split joined where they match (joins.py).
+    t_join = time.time()
+    compound, compound_features, compound_joints = compound_pairs(takes, feats_all, joints_all, workers=workers)
+    t_join = time.time() - t_join
+    if not quiet:
+        print(f"compound pairs: {len(compound['pairs'])} in {t_join:.1f} s", file=sys.stderr)
+
     features = np.concatenate(feats_all)
     train_rows = np.concatenate([np.arange(*t["feature_range"]) for t in takes if t["split"] == "train"])
     mean = features[train_rows].astype(np.float64).mean(axis=0)
@@ -285,8 +294,10 @@ def prepare(root: Path | None = None, workers: int | None = None, quiet: bool = 
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
     try:
-        _write(tmp, features, joints_all, mean, std, skeleton, takes, windows, pairs)
+        _write(tmp, features, joints_all, mean, std, skeleton, takes, windows, pairs, compound)
+        np.savez(tmp / "compound.npz", features=compound_features, joints=compound_joints)
         report = build_report(takes, windows, pairs, skipped, converted, round_trip_mm, time.time() - t0, out.name)
+        report["compound_pairs"] = report_section(compound, t_join)
         (tmp / "report.json").write_text(json.dumps(report, indent=1) + "\n")
         if out.exists():
             shutil.rmtree(out)
@@ -309,12 +320,15 @@ def _write(
     takes: list[dict],
     windows: list[list[int]],
     pairs: list[list[int]],
+    compound: dict,
 ) -> None:
     np.savez(tmp / "motion.npz", features=features, joints=np.concatenate(joints_all))
     np.savez(tmp / "stats.npz", mean=mean.astype(np.float32), std=std.astype(np.float32))
     skeleton.save(tmp / "skeleton.json")
     (tmp / "index.json").write_text(
-        json.dumps({"config": asdict(CONFIG), "takes": takes, "windows": windows, "pairs": pairs})
+        json.dumps(
+            {"config": asdict(CONFIG), "takes": takes, "windows": windows, "pairs": pairs, "compound_pairs": compound}
+        )
     )
 
 
@@ -386,6 +400,8 @@ def print_report(r: dict, cached: bool) -> None:
         print(f"  minutes by {k}: " + ", ".join(f"{n} {v}" for n, v in r["minutes"][k].items()))
     print(f"  round trip joints->features->joints (mm): max {rt['max']:.5f}, p99 {rt['p99']:.5f}, p50 {rt['p50']:.5f}")
     print(f"  round trip histogram (mm): {rt['histogram']}")
+    if "compound_pairs" in r:
+        print_section(r["compound_pairs"])
     print(f"  skipped {len(r['skipped'])}: {r['skipped_by_reason']}")
     for s in r["skipped"][:20]:
         print(f"    {s['source']}/{s['take']}: {s['reason']}")
