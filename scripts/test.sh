@@ -2,7 +2,7 @@
 # `npm test`: every check of the project, in the order a failure is cheapest to find.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/setup.sh --browser
+bash scripts/setup.sh --for-tests
 export PATH="$PWD/.venv/bin:$PATH"
 
 step() { printf '\n== %s\n' "$*"; }

@@ -18,19 +18,25 @@ def _prepare(args: argparse.Namespace) -> int:
 
 
 def _serve(args: argparse.Namespace) -> int:
-    import uvicorn
-    from amd_server.app import create_app
+    from amd_server.server import serve
     from amd_server.settings import Settings
 
     s = Settings.from_env()
-    settings = Settings(
-        host=args.host or s.host,
-        port=args.port or s.port,
-        static_dir=Path(args.static) if args.static else s.static_dir,
+    serve(
+        Settings(
+            host=args.host or s.host,
+            port=args.port or s.port,
+            static_dir=Path(args.static) if args.static else s.static_dir,
+        )
     )
-    app = create_app(settings)
-    print(f"amd serve: http://{settings.host}:{settings.port}/ (Ctrl-C to stop)", flush=True)
-    uvicorn.run(app, host=settings.host, port=settings.port, log_level="warning")
+    return 0
+
+
+def _train(args: argparse.Namespace) -> int:
+    from .train import load_config, train
+
+    cfg = load_config(args.config)
+    train(cfg, Path(args.out) if args.out else None, resume=args.resume, max_minutes=args.max_minutes)
     return 0
 
 
@@ -57,6 +63,13 @@ def main(argv: list[str] | None = None) -> int:
     ss.add_argument("--static", default=None, help="built studio folder (default web/dist)")
     ss.set_defaults(func=_serve)
 
+    st = sub.add_parser("train", help="train the duration network and the denoiser (CPU, CUDA or torchrun DDP)")
+    st.add_argument("--config", default="shipped", help="a name in amd/configs/ or a .json path (default shipped)")
+    st.add_argument("--out", default=None, help="output folder (default .cache/train/<config name>/)")
+    st.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
+    st.add_argument("--max-minutes", type=float, default=None, help="stop cleanly with a checkpoint after M minutes")
+    st.set_defaults(func=_train)
+
     sv = sub.add_parser("vectors", help="write the cross-language golden vectors")
     sv.add_argument("--out", default="testdata", help="folder (default testdata)")
     sv.set_defaults(func=_vectors)
@@ -64,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     try:
         return int(args.func(args))
-    except (FileNotFoundError, ValueError) as e:
+    except (FileNotFoundError, ValueError, RuntimeError) as e:  # RuntimeError: e.g. a refused clip store
         print(f"amd {args.command}: error: {e}", file=sys.stderr)
         return 2
 
