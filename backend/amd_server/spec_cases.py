@@ -186,6 +186,13 @@ def _blocks(c: _Cases, limits: Limits) -> None:
         c.add("V3", f"exactly {limits.total_motion_s.max} s", _spec([*longest, _block(duration_s=rest / per)]))
         over = _spec([*longest, _block(duration_s=(rest + 1) / per)])
         c.add("V3", f"{limits.total_motion_s.max} s plus one step", over, ("/blocks", "total_too_long"))
+    too_many_long = [_block(duration_s=dmax) for _ in range(bmax + 1)]
+    c.add(
+        "V3",
+        f"{bmax + 1} x {dmax} s: only too_many_blocks, the total is not summed",
+        _spec(too_many_long),
+        ("/blocks", "too_many_blocks"),
+    )
     bad = [*longest, _block(duration_s=(hi + 1) / per)]
     c.add(
         "V3",
