@@ -48,6 +48,16 @@ def _vectors(args: argparse.Namespace) -> int:
     return 0
 
 
+def _export(args: argparse.Namespace) -> int:
+    from .export import DEFAULT_OUT, export_model
+    from .train import TRAIN_ROOT
+
+    checkpoint = Path(args.checkpoint) if args.checkpoint else TRAIN_ROOT / "shipped"
+    path = export_model(checkpoint, Path(args.out) if args.out else DEFAULT_OUT)
+    print(f"exported {path}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="amd", description="AMD Studio: mocap -> features -> model -> studio")
     sub = p.add_subparsers(dest="command", required=True)
@@ -69,6 +79,11 @@ def main(argv: list[str] | None = None) -> int:
     st.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
     st.add_argument("--max-minutes", type=float, default=None, help="stop cleanly with a checkpoint after M minutes")
     st.set_defaults(func=_train)
+
+    se = sub.add_parser("export", help="export a checkpoint to the content-addressed model folder (ONNX)")
+    se.add_argument("--checkpoint", default=None, help="training out folder (default .cache/train/shipped)")
+    se.add_argument("--out", default=None, help="models root (default models/)")
+    se.set_defaults(func=_export)
 
     sv = sub.add_parser("vectors", help="write the cross-language golden vectors")
     sv.add_argument("--out", default="testdata", help="folder (default testdata)")

@@ -1,0 +1,304 @@
+"""`amd export`: a training checkpoint -> the content-addressed model directory `models/<version>/`.
+
+Files written (all hashed in manifest.json):
+  denoiser.onnx   ONE guided denoising step of one segment. Inputs (batch 1, the frame axis F dynamic):
+                    x_t (1, F, 263) float32, t (1,) int64, prev_motion (1, P, 263), prev_mask (1, P),
+                    text_prev (1, 384), text_cur (1, 384), length (1,) int64, music (1, F, n_music),
+                    music_mask (1, F)
+                  Outputs x0_uncond, x0_cond, each (1, F, 263): the guidance batch of two is built inside the
+                  graph by stacking the null text (zeros) and text_cur, everything else repeated, so a caller
+                  runs one session call per step and applies amd.core.sampler.guided() itself.
+                  Everything is in the normalised feature space (features = x * std + mean, stats.json).
+  duration.onnx   E_D: text (B, 384) -> logits (B, 40); class c is c + 10 units of 4 frames.
+  stats.json      the training split's feature mean and std (263 each) of the prepared data.
+  skeleton.json   the prepared data's skeleton file (amd.core.skeleton).
+  manifest.json   per file bytes, sha256 (hex) and sha384 in SRI form (sha384-<base64>); the training config,
+                  the denoiser config, the prepared data's key, FLOPs per guided denoiser step, the opset.
+
+The version is the first 12 hex digits of a sha256 over the files' sha256s, the data key and the opset (not
+local paths), so the same checkpoint exports to the same directory name and a CDN can serve it unchanged.
+Export writes into a temporary directory next to the target and renames it; an existing version directory is
+never overwritten (same files: it is returned as is; anything else is refused).
+
+`check_model_dir(path)` is the loader's gate (RELIABILITY.md M1-M3): every manifest hash and size must match
+the bytes, no ONNX file may use external data (refused from the proto alone, the external path is never
+opened), and no initializer or Constant may hold NaN or Inf; each refusal names the file and the tensor.
+"""
+
+from __future__ import annotations
+
+import base64
+import hashlib
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+OPSET = 17
+MODEL_FILES = ("denoiser.onnx", "duration.onnx", "stats.json", "skeleton.json")
+DEFAULT_OUT = Path(__file__).resolve().parents[2] / "models"
+DENOISER_INPUTS = (
+    "x_t",
+    "t",
+    "prev_motion",
+    "prev_mask",
+    "text_prev",
+    "text_cur",
+    "length",
+    "music",
+    "music_mask",
+)
+
+
+def file_entry(path: Path) -> dict[str, Any]:
+    """bytes, sha256 (hex) and sha384 (SRI form) of one file."""
+    data = path.read_bytes()
+    sri = "sha384-" + base64.b64encode(hashlib.sha384(data).digest()).decode("ascii")
+    return {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest(), "sha384": sri}
+
+
+# ----------------------------------------------------------------------------- checks
+
+
+def _has_external_data(tensor: Any) -> bool:
+    import onnx
+
+    return bool(tensor.HasField("data_location") and tensor.data_location == onnx.TensorProto.EXTERNAL) or bool(
+        len(tensor.external_data)
+    )
+
+
+def _graph_tensors(graph: Any) -> list[tuple[str, Any]]:
+    """(name, TensorProto) of the initializers and Constant node values, subgraphs included."""
+    out: list[tuple[str, Any]] = [(t.name, t) for t in graph.initializer]
+    for node in graph.node:
+        for attr in node.attribute:
+            if attr.HasField("t"):
+                out.append((attr.t.name or f"{node.name or node.op_type}.{attr.name}", attr.t))
+            if attr.HasField("g"):
+                out.extend(_graph_tensors(attr.g))
+            for g in attr.graphs:
+                out.extend(_graph_tensors(g))
+    return out
+
+
+def check_onnx(path: Path) -> None:
+    """Refuse external data and NaN/Inf tensors in one ONNX file, naming the file and the tensor."""
+    import onnx
+    from onnx import numpy_helper
+
+    model = onnx.load(str(path), load_external_data=False)  # never follows an external path
+    tensors = _graph_tensors(model.graph)
+    for name, t in tensors:
+        if _has_external_data(t):
+            raise ValueError(
+                f"{path.name}: tensor {name} uses ONNX external data; refused (the model must be one file)"
+            )
+    for name, t in tensors:
+        if t.data_type in (onnx.TensorProto.FLOAT, onnx.TensorProto.DOUBLE, onnx.TensorProto.FLOAT16):
+            if not np.isfinite(numpy_helper.to_array(t)).all():
+                raise ValueError(f"{path.name}: tensor {name} holds NaN or Inf; refused")
+
+
+def check_model_dir(path: Path | str) -> dict[str, Any]:
+    """Verify a model directory against its manifest (M1-M3); returns the manifest, raises ValueError naming
+    the file (and tensor) otherwise."""
+    path = Path(path)
+    manifest_path = path / "manifest.json"
+    if not manifest_path.is_file():
+        raise FileNotFoundError(f"{path}: no manifest.json")
+    manifest = json.loads(manifest_path.read_text())
+    files = manifest.get("files")
+    if not isinstance(files, dict) or not files:
+        raise ValueError(f"{manifest_path}: no files listed")
+    for name in MODEL_FILES:
+        if name not in files:
+            raise ValueError(f"{manifest_path}: {name} is not listed")
+    for name, want in files.items():
+        if Path(name).name != name:
+            raise ValueError(f"{manifest_path}: file name {name!r} is not a plain name")
+        f = path / name
+        if not f.is_file():
+            raise ValueError(f"{name}: listed in the manifest but missing")
+        got = file_entry(f)
+        for key in ("bytes", "sha256", "sha384"):
+            if got[key] != want.get(key):
+                raise ValueError(f"{name}: {key} mismatch (manifest {want.get(key)}, file {got[key]}); refused")
+    for name in files:
+        if name.endswith(".onnx"):
+            check_onnx(path / name)
+    return manifest
+
+
+# ----------------------------------------------------------------------------- export
+
+
+def _load_inputs(checkpoint_dir: Path) -> dict[str, Any]:
+    from .train import load_checkpoint
+
+    ckpt_path = checkpoint_dir / "ckpt.pt"
+    if not ckpt_path.is_file():
+        raise FileNotFoundError(f"no checkpoint at {ckpt_path}: run `amd train` first")
+    ckpt = load_checkpoint(ckpt_path)  # refuses NaN/Inf, naming the tensor
+    if "ema" not in ckpt or "denoiser" not in ckpt:
+        raise ValueError(f"{ckpt_path}: not a training checkpoint (no ema or denoiser config)")
+    dur_path = checkpoint_dir / "duration.pt"
+    if not dur_path.is_file():
+        raise FileNotFoundError(f"no duration network at {dur_path}")
+    duration = load_checkpoint(dur_path)
+    meta_path = checkpoint_dir / "config.json"
+    meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
+    data = meta.get("data", {})
+    candidates = [Path(p) for p in (data.get("prepared_dir"), ckpt.get("config", {}).get("data_dir")) if p]
+    candidates.append(checkpoint_dir)
+    prepared = next((p for p in candidates if (p / "stats.npz").is_file() and (p / "skeleton.json").is_file()), None)
+    if prepared is None:
+        raise FileNotFoundError(
+            f"no stats.npz and skeleton.json of the prepared data in {[str(p) for p in candidates]}"
+        )
+    return {"ckpt": ckpt, "duration": duration, "data": data, "prepared": prepared}
+
+
+def _export_onnx(
+    module: Any, args: tuple, path: Path, inputs: list[str], outputs: list[str], axes: dict[str, dict[int, str]]
+) -> None:
+    import torch
+
+    torch.onnx.export(
+        module,
+        args,
+        str(path),
+        input_names=inputs,
+        output_names=outputs,
+        dynamic_axes=axes,
+        opset_version=OPSET,
+        dynamo=False,
+    )
+    check_onnx(path)  # M2/M3 at export too
+
+
+def guided_step_module(denoiser: Any) -> Any:
+    """Wrap a Denoiser as the exported step: one segment in, (x0_uncond, x0_cond) out."""
+    import torch
+
+    class GuidedStep(torch.nn.Module):
+        def __init__(self, net: Any) -> None:
+            super().__init__()
+            self.net = net
+
+        def forward(self, x_t, t, prev_motion, prev_mask, text_prev, text_cur, length, music, music_mask):
+            two = [torch.cat([v, v], dim=0) for v in (x_t, t, prev_motion, prev_mask, text_prev)]
+            text = torch.cat([torch.zeros_like(text_cur), text_cur], dim=0)
+            rest = [torch.cat([v, v], dim=0) for v in (length, music, music_mask)]
+            x0 = self.net(two[0], two[1], two[2], two[3], two[4], text, rest[0], rest[1], rest[2])
+            return x0[0:1], x0[1:2]
+
+    return GuidedStep(denoiser).eval()
+
+
+def example_inputs(cfg: Any, frames: int) -> dict[str, Any]:
+    import torch
+
+    return {
+        "x_t": torch.zeros(1, frames, cfg.n_features),
+        "t": torch.tensor([999], dtype=torch.int64),
+        "prev_motion": torch.zeros(1, cfg.prev_frames, cfg.n_features),
+        "prev_mask": torch.zeros(1, cfg.prev_frames),
+        "text_prev": torch.zeros(1, cfg.text_dim),
+        "text_cur": torch.zeros(1, cfg.text_dim),
+        "length": torch.tensor([frames], dtype=torch.int64),
+        "music": torch.zeros(1, frames, cfg.n_music),
+        "music_mask": torch.zeros(1, frames),
+    }
+
+
+def export_model(checkpoint_dir: Path | str, out_root: Path | str = DEFAULT_OUT, version: str | None = None) -> Path:
+    """Export the checkpoint's EMA denoiser and E_D with the data's stats and skeleton to out_root/<version>/."""
+    import torch
+
+    from .model.denoiser import Denoiser, DenoiserConfig, forward_flops
+    from .model.duration import N_CLASSES, DurationConfig, DurationNet
+
+    checkpoint_dir, out_root = Path(checkpoint_dir), Path(out_root)
+    src = _load_inputs(checkpoint_dir)
+    ckpt, dur = src["ckpt"], src["duration"]
+    dcfg = DenoiserConfig(**ckpt["denoiser"])
+    net = Denoiser(dcfg)
+    net.load_state_dict(ckpt["ema"])
+    net.eval()
+    ecfg = DurationConfig(**dur["config"])
+    dnet = DurationNet(ecfg)
+    dnet.load_state_dict(dur["state"])
+    dnet.eval()
+
+    out_root.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=".export-", dir=out_root))
+    try:
+        with torch.no_grad():
+            frames = dcfg.max_frames
+            step = guided_step_module(net)
+            x = example_inputs(dcfg, frames)
+            frame_axes = {k: {1: "frames"} for k in ("x_t", "music", "music_mask", "x0_uncond", "x0_cond")}
+            _export_onnx(step, tuple(x.values()), tmp / "denoiser.onnx", list(x), ["x0_uncond", "x0_cond"], frame_axes)
+            _export_onnx(
+                dnet,
+                (torch.zeros(1, ecfg.text_dim),),
+                tmp / "duration.onnx",
+                ["text"],
+                ["logits"],
+                {"text": {0: "batch"}, "logits": {0: "batch"}},
+            )
+        prepared: Path = src["prepared"]
+        with np.load(prepared / "stats.npz") as s:
+            stats = {"mean": s["mean"].astype(np.float64).tolist(), "std": s["std"].astype(np.float64).tolist()}
+        if not (np.isfinite(stats["mean"]).all() and np.isfinite(stats["std"]).all()):
+            raise ValueError(f"{prepared / 'stats.npz'}: mean or std holds NaN or Inf; refused")
+        (tmp / "stats.json").write_text(json.dumps(stats) + "\n")
+        shutil.copyfile(prepared / "skeleton.json", tmp / "skeleton.json")
+
+        files = {name: file_entry(tmp / name) for name in MODEL_FILES}
+        flops = forward_flops(dcfg, batch=2)
+        body: dict[str, Any] = {
+            "format": 1,
+            "files": files,
+            "config": ckpt.get("config", {}),
+            "denoiser": dcfg.to_dict(),
+            "duration": {**ecfg.to_dict(), "n_classes": N_CLASSES},
+            "data": {"prepared_key": ckpt.get("data_key"), "sha256": src["data"].get("sha256", {})},
+            "step": ckpt.get("step"),
+            "flops_per_step": {"frames": dcfg.max_frames, "batch": 2, **flops},
+            "opset": OPSET,
+            "denoiser_io": {"inputs": list(DENOISER_INPUTS), "outputs": ["x0_uncond", "x0_cond"]},
+        }
+        # the files fix the model; local paths in the training config must not change the name
+        keyed = {"files": {k: v["sha256"] for k, v in files.items()}, "data": ckpt.get("data_key"), "opset": OPSET}
+        digest = hashlib.sha256(json.dumps(keyed, sort_keys=True).encode()).hexdigest()
+        version = version or digest[:12]
+        if Path(version).name != version or version.startswith("."):
+            raise ValueError(f"version {version!r} is not a plain directory name")
+        manifest = {"version": version, **body}
+        (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1) + "\n")
+        check_model_dir(tmp)
+
+        target = out_root / version
+        if not target.exists():
+            try:
+                os.rename(tmp, target)  # atomic; fails if another export created it meanwhile
+                return target
+            except OSError:
+                if not target.exists():
+                    raise
+        try:
+            same = check_model_dir(target).get("files") == files
+        except (OSError, ValueError) as e:
+            raise FileExistsError(f"{target} exists and fails its check ({e}); it is never overwritten") from e
+        if not same:
+            raise FileExistsError(f"{target} exists with other content; it is never overwritten")
+        return target
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp)
