@@ -8,12 +8,10 @@ import shutil
 from pathlib import Path
 
 import numpy as np
+import onnx
+import onnxruntime as ort
 import pytest
-
-torch = pytest.importorskip("torch")
-onnx = pytest.importorskip("onnx")
-ort = pytest.importorskip("onnxruntime")
-
+import torch
 from amd.cli import main as cli_main  # noqa: E402
 from amd.core.features import features_to_joints  # noqa: E402
 from amd.core.sampler import sample  # noqa: E402

@@ -7,9 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-torch = pytest.importorskip("torch")
-
+import torch
 from amd.core.features import features_to_joints as numpy_features_to_joints  # noqa: E402
 from amd.core.skeleton import FEATURE_SLICES, N_FEATURES  # noqa: E402
 from amd.data import prepare as prep  # noqa: E402
@@ -26,16 +24,8 @@ TINY = DenoiserConfig(width=32, depth=2, heads=2, prev_frames=16, max_frames=48,
 
 
 def _prepared_folder() -> Path:
-    """The current prepared folder, else the newest complete one (its features are real either way)."""
-    current = prep.prepared_dir()
-    if (current / "report.json").is_file():
-        return current
-    done = sorted(
-        (p for p in prep.CACHE_ROOT.glob("*") if (p / "report.json").is_file()), key=lambda p: p.stat().st_mtime
-    )
-    if not done:
-        pytest.skip("no prepared data: run `amd prepare`")
-    return done[-1]
+    """The prepared folder of the current corpus and code (a no-op once `amd prepare` has run)."""
+    return prep.prepare(quiet=True)
 
 
 @pytest.fixture(scope="module")
@@ -208,7 +198,6 @@ def test_flops_formula_is_facts_section_12():
 
 
 def test_tiny_denoiser_exports_to_onnx_and_onnxruntime_agrees():
-    pytest.importorskip("onnx")
     import onnxruntime as ort
 
     m, x = _model(), _inputs(TINY, b=2)

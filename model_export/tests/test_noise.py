@@ -115,8 +115,7 @@ def test_one_million_normals_take_well_under_a_second() -> None:
 
 
 def test_committed_vectors_are_what_the_code_writes() -> None:
-    if not VECTORS.is_file():
-        pytest.skip(f"{VECTORS} not written yet (`amd vectors --out testdata`)")
+    assert VECTORS.is_file(), f"{VECTORS} not written (`amd vectors --out testdata`)"
     doc = json.loads(VECTORS.read_text())
     assert doc["tolerance"] == {"bits": 0, "normals": 1e-6}
     assert [(tuple(c["ctr"]), tuple(c["key"]), tuple(c["out"])) for c in doc["kat"]] == KAT

@@ -180,8 +180,7 @@ def test_bad_arguments_say_what_to_change() -> None:
 
 
 def test_committed_vectors_are_what_the_code_writes() -> None:
-    if not VECTORS.is_file():
-        pytest.skip(f"{VECTORS} not written yet (`amd vectors --out testdata`)")
+    assert VECTORS.is_file(), f"{VECTORS} not written (`amd vectors --out testdata`)"
     from amd.vectors import _sampler_doc
 
     doc = json.loads(VECTORS.read_text())

@@ -11,9 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-torch = pytest.importorskip("torch")
-
+import torch
 from amd.core.features import joints_to_features  # noqa: E402
 from amd.core.skeleton import N_FEATURES, PARENTS, REST_DIRECTIONS  # noqa: E402
 from amd.model.duration import (  # noqa: E402
@@ -255,8 +253,7 @@ def test_nan_checkpoint_is_refused_naming_the_tensor(cfg, tmp_path):
 
 def test_ddp_under_torchrun_two_ranks_agree_after_steps(cfg, tmp_path):
     torchrun = Path(sys.executable).with_name("torchrun")
-    if not torchrun.is_file():
-        pytest.skip("torchrun is not installed beside this python")
+    assert torchrun.is_file(), "torchrun is not installed beside this python (pip install -e '.[train]')"
     config = tmp_path / "tiny_ddp.json"
     values = {k: v for k, v in cfg.to_dict().items() if k != "name"} | {"max_steps": 2, "val_every": 2}
     config.write_text(json.dumps(values))
