@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -36,6 +37,8 @@ def _train(args: argparse.Namespace) -> int:
     from .train import load_config, train
 
     cfg = load_config(args.config)
+    if args.threads:
+        cfg = dataclasses.replace(cfg, threads=args.threads)
     train(cfg, Path(args.out) if args.out else None, resume=args.resume, max_minutes=args.max_minutes)
     return 0
 
@@ -78,6 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     st.add_argument("--out", default=None, help="output folder (default .cache/train/<config name>/)")
     st.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
     st.add_argument("--max-minutes", type=float, default=None, help="stop cleanly with a checkpoint after M minutes")
+    st.add_argument("--threads", type=int, default=0, help="torch threads per process on CPU (default: CPU count)")
     st.set_defaults(func=_train)
 
     se = sub.add_parser("export", help="export a checkpoint to the content-addressed model folder (ONNX)")

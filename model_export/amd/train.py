@@ -552,10 +552,13 @@ def _dist_setup() -> tuple[int, int, int]:
     return dist.get_rank(), dist.get_world_size(), int(os.environ.get("LOCAL_RANK", "0"))
 
 
-def _lr(cfg: TrainConfig, step: int) -> float:
+def _lr(cfg: TrainConfig, step: int, time_frac: float = 0.0) -> float:
+    """Linear warm-up, then cosine to min_lr. The cosine follows whichever runs out first, the steps or the
+    time budget (`time_frac` = elapsed / --max-minutes), so a run on a loaded machine still anneals before it
+    is stopped instead of ending at peak learning rate."""
     if step < cfg.warmup_steps:
         return cfg.lr * (step + 1) / cfg.warmup_steps
-    frac = min(1.0, (step - cfg.warmup_steps) / max(1, cfg.max_steps - cfg.warmup_steps))
+    frac = min(1.0, max(time_frac, (step - cfg.warmup_steps) / max(1, cfg.max_steps - cfg.warmup_steps)))
     return cfg.min_lr + 0.5 * (cfg.lr - cfg.min_lr) * (1 + math.cos(math.pi * frac))
 
 
@@ -784,7 +787,8 @@ def _train(
             batches = epoch_batches(data, cfg, epoch, rank, world)
             continue
         specs = batches[batch_pos]
-        lr = _lr(cfg, step)
+        time_frac = 0.0 if max_minutes is None else (time.time() - t_start) / (max_minutes * 60)
+        lr = _lr(cfg, step, time_frac)
         for g in opt.param_groups:
             g["lr"] = lr
         batch = {k: v.to(device, non_blocking=True) for k, v in collate(data, specs, cfg).items()}
