@@ -787,7 +787,7 @@ def _train(
             batches = epoch_batches(data, cfg, epoch, rank, world)
             continue
         specs = batches[batch_pos]
-        time_frac = 0.0 if max_minutes is None else (time.time() - t_start) / (max_minutes * 60)
+        time_frac = 0.0 if not max_minutes else (time.time() - t_start) / (max_minutes * 60)
         lr = _lr(cfg, step, time_frac)
         for g in opt.param_groups:
             g["lr"] = lr

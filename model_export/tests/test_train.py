@@ -24,6 +24,7 @@ from amd.model.duration import (  # noqa: E402
 )
 from amd.train import (  # noqa: E402
     TrainConfig,
+    _lr,
     collate,
     config_from_dict,
     diffusion_losses,
@@ -240,6 +241,15 @@ def test_max_minutes_stops_cleanly_with_a_checkpoint(cfg, tmp_path):
     s = train(dataclasses.replace(cfg, max_steps=1000), tmp_path, max_minutes=0.0, quiet=True)
     assert s["steps"] == 1 and s["stopped"].startswith("max_minutes")
     assert load_checkpoint(tmp_path / "ckpt.pt")["step"] == 1
+
+
+def test_learning_rate_anneals_by_the_time_budget_when_it_runs_out_before_the_steps():
+    c = TrainConfig(lr=1e-3, min_lr=1e-5, warmup_steps=10, max_steps=1000)
+    assert _lr(c, 5) == pytest.approx(6e-4)  # warm-up ignores the clock
+    assert _lr(c, 10) == pytest.approx(1e-3)
+    assert _lr(c, 10, time_frac=1.0) == pytest.approx(1e-5)  # budget spent at step 10: already at min_lr
+    assert _lr(c, 505, time_frac=0.0) == pytest.approx(_lr(c, 20, time_frac=0.5))  # whichever is further
+    assert _lr(c, 1000, time_frac=0.1) == pytest.approx(1e-5)
 
 
 def test_nan_checkpoint_is_refused_naming_the_tensor(cfg, tmp_path):
