@@ -1,4 +1,9 @@
+import { copyFileSync, mkdirSync, statSync } from 'node:fs';
+import { createRequire } from 'node:module';
+import { dirname, join } from 'node:path';
+import { fileURLToPath } from 'node:url';
 import react from '@vitejs/plugin-react';
+import type { Plugin } from 'vite';
 import { defineConfig } from 'vitest/config';
 
 // Cross-origin isolation, so that onnxruntime-web can use threads (SharedArrayBuffer). `amd serve`
@@ -8,10 +13,38 @@ const isolation = {
   'Cross-Origin-Embedder-Policy': 'require-corp',
 };
 
+// onnxruntime-web's `/wasm` runtime, served as plain files from /ort/ (gen/ortRuntime.ts sets wasmPaths):
+// when Vite bundles the .wasm asset itself, numThreads > 1 hangs in the built app because the thread
+// workers import the app's main chunk (FACTS.md section 3). Copied on every dev/build start, skipped when
+// the copy is already up to date; web/public/ort/ is gitignored.
+const ORT_FILES = ['ort-wasm-simd-threaded.mjs', 'ort-wasm-simd-threaded.wasm'];
+
+function copyOrtRuntime(): Plugin {
+  return {
+    name: 'copy-onnxruntime-web-runtime',
+    configResolved(config) {
+      const require = createRequire(import.meta.url);
+      const dist = dirname(require.resolve('onnxruntime-web/ort-wasm-simd-threaded.wasm'));
+      const target = join(config.publicDir || fileURLToPath(new URL('public', import.meta.url)), 'ort');
+      mkdirSync(target, { recursive: true });
+      for (const name of ORT_FILES) {
+        const from = join(dist, name);
+        const to = join(target, name);
+        const src = statSync(from);
+        const dst = statSync(to, { throwIfNoEntry: false });
+        if (dst?.size !== src.size || dst.mtimeMs < src.mtimeMs) copyFileSync(from, to);
+      }
+    },
+  };
+}
+
+// The backend (`amd serve`, port 8000) answers /api and /models; the dev server forwards them.
+const backend = { target: 'http://127.0.0.1:8000', changeOrigin: false };
+
 export default defineConfig({
-  plugins: [react()],
-  server: { headers: isolation },
-  preview: { headers: isolation },
+  plugins: [react(), copyOrtRuntime()],
+  server: { headers: isolation, proxy: { '/api': backend, '/models': backend } },
+  preview: { headers: isolation, proxy: { '/api': backend, '/models': backend } },
   build: {
     outDir: 'dist',
     emptyOutDir: true,
