@@ -1,11 +1,12 @@
 """`amd export`: a training checkpoint -> the content-addressed model directory `models/<version>/`.
 
 Files written (all hashed in manifest.json):
-  denoiser.onnx   ONE guided denoising step of one segment. Inputs (batch 1, the frame axis F dynamic):
-                    x_t (1, F, 263) float32, t (1,) int64, prev_motion (1, P, 263), prev_mask (1, P),
-                    text_prev (1, 384), text_cur (1, 384), length (1,) int64, music (1, F, n_music),
-                    music_mask (1, F)
-                  Outputs x0_uncond, x0_cond, each (1, F, 263): the guidance batch of two is built inside the
+  denoiser.onnx   ONE guided denoising step of B segments (the studio uses B = 1; the batch axis B and the
+                  frame axis F are dynamic). Inputs:
+                    x_t (B, F, 263) float32, t (B,) int64, prev_motion (B, P, 263), prev_mask (B, P),
+                    text_prev (B, 384), text_cur (B, 384), length (B,) int64, music (B, F, n_music),
+                    music_mask (B, F)
+                  Outputs x0_uncond, x0_cond, each (B, F, 263): the guidance batch of two is built inside the
                   graph by stacking the null text (zeros) and text_cur, everything else repeated, so a caller
                   runs one session call per step and applies amd.core.sampler.guided() itself.
                   Everything is in the normalised feature space (features = x * std + mean, stats.json).
@@ -13,7 +14,11 @@ Files written (all hashed in manifest.json):
   stats.json      the training split's feature mean and std (263 each) of the prepared data.
   skeleton.json   the prepared data's skeleton file (amd.core.skeleton).
   manifest.json   per file bytes, sha256 (hex) and sha384 in SRI form (sha384-<base64>); the training config,
-                  the denoiser config, the prepared data's key, FLOPs per guided denoiser step, the opset.
+                  the denoiser config, the prepared data's key, FLOPs per guided denoiser step, the opset;
+                  "sampling" {steps, eta, w, variant}: the defaults every generator uses (amd.core.sampler's
+                  DEFAULT_*); "reference": real-data figures the studio's per-seam readout compares against
+                  (`reference_figures`).
+  ../current.json {"version": ...}: the version last exported into this models root (the one served by default).
 
 The version is the first 12 hex digits of a sha256 over the files' sha256s, the data key and the opset (not
 local paths), so the same checkpoint exports to the same directory name and a CDN can serve it unchanged.
@@ -37,6 +42,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from .core.sampler import DEFAULT_ETA, DEFAULT_STEPS, DEFAULT_VARIANT, DEFAULT_W
 
 OPSET = 17
 MODEL_FILES = ("denoiser.onnx", "duration.onnx", "stats.json", "skeleton.json")
@@ -134,6 +141,70 @@ def check_model_dir(path: Path | str) -> dict[str, Any]:
     return manifest
 
 
+# ----------------------------------------------------------------------------- reference figures
+
+
+def reference_figures(prepared: Path) -> dict[str, Any]:
+    """Real-data figures of the prepared data's test split, for readouts of generated motion to compare against.
+
+    transition_jerk  mean over the real compound test pairs of the peak of each one's own jerk curve over its
+                     FlowMDM transition window (60 frames centred on the seam): what one seam's peak jerk is
+                     compared with (m/frame^3, amd.eval.metrics.jerk_curve)
+    peak_jerk, auj   FlowMDM's Peak Jerk and Area Under the Jerk over the same windows (the curve averaged over
+                     the pairs first), AUJ against gt_jerk, the mean jerk of real training takes that `amd prepare`
+                     measured (compound_pairs.gt_jerk_mean) -- the figures `amd evaluate` reports for GT
+    foot_skate       mean over real test takes of GMD's foot-skating ratio
+    Cheap: only the two joints arrays are read (the npz members are loaded one by one).
+    """
+    from .eval.metrics import TRANSITION_WINDOW, foot_skate_ratio, jerk_curve, transition_jerk, transition_window
+
+    index_path = prepared / "index.json"
+    if not index_path.is_file():
+        raise FileNotFoundError(f"no {index_path}: the reference figures need the prepared data (`amd prepare`)")
+    index = json.loads(index_path.read_text())
+    compound = index.get("compound_pairs")
+    if not compound:
+        raise ValueError(f"{index_path}: no compound_pairs; the reference figures need them (`amd prepare`)")
+    with np.load(prepared / "motion.npz") as m:
+        joints = m["joints"]
+    takes = [joints[slice(*t["joint_range"])] for t in index["takes"] if t["split"] == "test"]
+    with np.load(prepared / "compound.npz") as m:
+        cjoints = m["joints"]
+    pairs = [p for p in compound["pairs"] if p["split"] == "test"]
+    if not takes or not pairs:
+        raise ValueError(f"{index_path}: no test takes ({len(takes)}) or no test compound pairs ({len(pairs)})")
+    seqs = [cjoints[slice(*p["joint_range"])] for p in pairs]
+    seams = [[int(p["prev_len"])] for p in pairs]
+    gt_jerk = float(compound["gt_jerk_mean"])
+    tj = transition_jerk(seqs, seams, TRANSITION_WINDOW, gt_jerk=gt_jerk)
+    peaks = []
+    for seq, (seam,) in zip(seqs, seams, strict=True):
+        start, stop = transition_window(seam)
+        if start >= 0 and stop <= len(seq):
+            peaks.append(float(jerk_curve(seq[start:stop]).max()))
+    return {
+        "split": "test",
+        "transition_jerk": round(float(np.mean(peaks)), 6),
+        "peak_jerk": round(tj["peak_jerk"], 6),
+        "auj": round(tj["auj"], 6),
+        "foot_skate": round(float(np.mean([foot_skate_ratio(t) for t in takes])), 6),
+        "gt_jerk": gt_jerk,
+        "window": TRANSITION_WINDOW,
+        "n_transitions": tj["n_transitions"],
+        "n_takes": len(takes),
+    }
+
+
+def write_current(out_root: Path, version: str) -> Path:
+    """out_root/current.json = {"version": version}, written atomically (temp file + rename)."""
+    path = out_root / "current.json"
+    fd, tmp = tempfile.mkstemp(prefix=".current-", dir=out_root)
+    with os.fdopen(fd, "w") as f:
+        f.write(json.dumps({"version": version}) + "\n")
+    os.replace(tmp, path)
+    return path
+
+
 # ----------------------------------------------------------------------------- export
 
 
@@ -191,11 +262,12 @@ def guided_step_module(denoiser: Any) -> Any:
             self.net = net
 
         def forward(self, x_t, t, prev_motion, prev_mask, text_prev, text_cur, length, music, music_mask):
+            b = x_t.shape[0]  # traced as a Shape op: the batch axis stays dynamic in the graph
             two = [torch.cat([v, v], dim=0) for v in (x_t, t, prev_motion, prev_mask, text_prev)]
             text = torch.cat([torch.zeros_like(text_cur), text_cur], dim=0)
             rest = [torch.cat([v, v], dim=0) for v in (length, music, music_mask)]
             x0 = self.net(two[0], two[1], two[2], two[3], two[4], text, rest[0], rest[1], rest[2])
-            return x0[0:1], x0[1:2]
+            return x0[:b], x0[b:]
 
     return GuidedStep(denoiser).eval()
 
@@ -242,8 +314,10 @@ def export_model(checkpoint_dir: Path | str, out_root: Path | str = DEFAULT_OUT,
             frames = dcfg.max_frames
             step = guided_step_module(net)
             x = example_inputs(dcfg, frames)
-            frame_axes = {k: {1: "frames"} for k in ("x_t", "music", "music_mask", "x0_uncond", "x0_cond")}
-            _export_onnx(step, tuple(x.values()), tmp / "denoiser.onnx", list(x), ["x0_uncond", "x0_cond"], frame_axes)
+            axes: dict[str, dict[int, str]] = {k: {0: "batch"} for k in [*x, "x0_uncond", "x0_cond"]}
+            for k in ("x_t", "music", "music_mask", "x0_uncond", "x0_cond"):
+                axes[k][1] = "frames"
+            _export_onnx(step, tuple(x.values()), tmp / "denoiser.onnx", list(x), ["x0_uncond", "x0_cond"], axes)
             _export_onnx(
                 dnet,
                 (torch.zeros(1, ecfg.text_dim),),
@@ -273,6 +347,8 @@ def export_model(checkpoint_dir: Path | str, out_root: Path | str = DEFAULT_OUT,
             "flops_per_step": {"frames": dcfg.max_frames, "batch": 2, **flops},
             "opset": OPSET,
             "denoiser_io": {"inputs": list(DENOISER_INPUTS), "outputs": ["x0_uncond", "x0_cond"]},
+            "sampling": {"steps": DEFAULT_STEPS, "eta": DEFAULT_ETA, "w": DEFAULT_W, "variant": DEFAULT_VARIANT},
+            "reference": reference_figures(prepared),
         }
         # the files fix the model; local paths in the training config must not change the name
         keyed = {"files": {k: v["sha256"] for k, v in files.items()}, "data": ckpt.get("data_key"), "opset": OPSET}
@@ -288,6 +364,7 @@ def export_model(checkpoint_dir: Path | str, out_root: Path | str = DEFAULT_OUT,
         if not target.exists():
             try:
                 os.rename(tmp, target)  # atomic; fails if another export created it meanwhile
+                write_current(out_root, version)
                 return target
             except OSError:
                 if not target.exists():
@@ -298,6 +375,7 @@ def export_model(checkpoint_dir: Path | str, out_root: Path | str = DEFAULT_OUT,
             raise FileExistsError(f"{target} exists and fails its check ({e}); it is never overwritten") from e
         if not same:
             raise FileExistsError(f"{target} exists with other content; it is never overwritten")
+        write_current(out_root, version)
         return target
     finally:
         if tmp.exists():

@@ -33,14 +33,15 @@ THREEFRY_KAT = (
 )
 
 
-def _synthetic_turning_walk(skeleton: Skeleton, n: int = 80) -> np.ndarray:
-    """A rest pose that walks a curve, turning more than a half circle: exercises heading wrap-around."""
+def synthetic_turning_walk(skeleton: Skeleton, n: int = 80, turn: float = 0.05) -> np.ndarray:
+    """A rest pose that walks a curve (`turn` radians per frame; the default turns more than a half circle in
+    80 frames, which exercises heading wrap-around)."""
     rest = np.zeros((22, 3))
     for j in range(1, 22):
         rest[j] = rest[PARENTS[j]] + skeleton.offsets[j]
     rest[:, 1] -= rest[:, 1].min()
     t = np.arange(n)
-    heading = 0.3 + 0.05 * t  # radians
+    heading = 0.3 + turn * t  # radians
     sway = 0.03 * np.sin(t[:, None] * 0.7 + np.arange(22)[None, :])[..., None] * np.array([1.0, 0.2, 1.0])
     joints = np.stack([rotate_y(rest, h) for h in heading]) + sway
     step = rotate_y(np.array([0.0, 0.0, 0.06]), heading)
@@ -209,7 +210,7 @@ def write_vectors(out: Path) -> list[Path]:
             f"(wrote {', '.join(p.name for p in contract)}, which need no corpus)"
         )
     index, features, _, _, skeleton = load_prepared(prepared)
-    cases = [_case("synthetic turning walk", joints_to_features(_synthetic_turning_walk(skeleton)))]
+    cases = [_case("synthetic turning walk", joints_to_features(synthetic_turning_walk(skeleton)))]
     for want in ("bandai/dataset-2_walk-turn-left_elderly", "cmu-actions/"):
         take = min((t for t in index["takes"] if t["id"].startswith(want)), key=lambda t: t["id"])
         a, _ = take["feature_range"]

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import shutil
 from pathlib import Path
@@ -14,56 +13,18 @@ import pytest
 import torch
 from amd.cli import main as cli_main  # noqa: E402
 from amd.core.features import features_to_joints  # noqa: E402
-from amd.core.sampler import sample  # noqa: E402
-from amd.core.skeleton import N_FEATURES, Skeleton  # noqa: E402
+from amd.core.sampler import (  # noqa: E402
+    DEFAULT_ETA,
+    DEFAULT_STEPS,
+    DEFAULT_VARIANT,
+    DEFAULT_W,
+    sample,  # noqa: E402
+)
+from amd.core.skeleton import N_FEATURES  # noqa: E402
 from amd.export import check_model_dir, example_inputs, export_model, file_entry, guided_step_module  # noqa: E402
 from amd.model import Denoiser, DenoiserConfig, DurationConfig, DurationNet  # noqa: E402
-from amd.model.duration import N_CLASSES  # noqa: E402
-from amd.train import load_config  # noqa: E402
+from amd.tiny_model import write_checkpoint  # noqa: E402
 from onnx import numpy_helper  # noqa: E402
-
-
-def write_checkpoint(root: Path) -> Path:
-    """A random-weight tiny checkpoint laid out as `amd train` writes it, with a prepared folder beside it."""
-    prepared = root / "prepared" / "synthetic0000"
-    prepared.mkdir(parents=True)
-    rng = np.random.default_rng(0)
-    np.savez(
-        prepared / "stats.npz",
-        mean=rng.normal(0, 0.1, N_FEATURES).astype(np.float32),
-        std=rng.uniform(0.05, 0.5, N_FEATURES).astype(np.float32),
-    )
-    Skeleton.from_bone_lengths(np.r_[0.0, np.full(21, 0.12)]).save(prepared / "skeleton.json")
-    cfg = dataclasses.replace(load_config("tiny"), data_dir=str(prepared))
-    dcfg = cfg.denoiser()
-    torch.manual_seed(0)
-    model = Denoiser(dcfg)
-    with torch.no_grad():  # random weights large enough that text and music visibly move the output
-        for p in model.parameters():
-            p.normal_(std=0.1)
-    out = root / "train"
-    out.mkdir()
-    ckpt = {
-        "model": model.state_dict(),
-        "ema": model.state_dict(),
-        "optimizer": {},
-        "step": 6,
-        "config": cfg.to_dict(),
-        "denoiser": dcfg.to_dict(),
-        "data_key": prepared.name,
-        "world": 1,
-    }
-    torch.save(ckpt, out / "ckpt.pt")
-    ecfg = DurationConfig(hidden=cfg.duration_hidden)
-    torch.save(
-        {"state": DurationNet(ecfg).state_dict(), "config": ecfg.to_dict(), "n_classes": N_CLASSES}, out / "duration.pt"
-    )
-    meta = {
-        "config": cfg.to_dict(),
-        "data": {"prepared_key": prepared.name, "prepared_dir": str(prepared), "sha256": {}},
-    }
-    (out / "config.json").write_text(json.dumps(meta))
-    return out
 
 
 @pytest.fixture(scope="module")
@@ -108,6 +69,33 @@ def test_manifest_lists_every_file_with_matching_hashes(exported):
     assert manifest["opset"] == 17 and manifest["data"]["prepared_key"] == "synthetic0000"
     assert manifest["config"]["name"] == "tiny" and manifest["flops_per_step"]["total"] > 0
     assert not list(path.parent.glob(".export-*")), "no temporary directory left behind"
+
+
+def test_manifest_has_sampling_defaults_reference_figures_and_current_json(exported):
+    _, path = exported
+    manifest = check_model_dir(path)
+    want = {"steps": DEFAULT_STEPS, "eta": DEFAULT_ETA, "w": DEFAULT_W, "variant": DEFAULT_VARIANT}
+    assert manifest["sampling"] == want
+    ref = manifest["reference"]
+    for key in ("transition_jerk", "peak_jerk", "auj", "foot_skate"):
+        assert isinstance(ref[key], float) and np.isfinite(ref[key]) and ref[key] >= 0, key
+    # one synthetic compound pair: the averaged curve is that pair's own curve, so its peak is the pair's peak
+    assert ref["n_transitions"] == 1 and ref["peak_jerk"] == ref["transition_jerk"] > 0
+    assert ref["n_takes"] == 3 and ref["gt_jerk"] > 0
+    assert json.loads((path.parent / "current.json").read_text()) == {"version": path.name}
+
+
+def test_denoiser_runs_a_batch_and_each_item_equals_its_own_call(exported):
+    ckpt, path = exported
+    _, dcfg = _torch_step(ckpt)
+    sess = ort.InferenceSession(str(path / "denoiser.onnx"), providers=["CPUExecutionProvider"])
+    items = [_feeds(dcfg, 48, length, prev, seed=10 + i) for i, (length, prev) in enumerate([(48, True), (40, False)])]
+    batch = {k: np.concatenate([f[k] for f in items]) for k in items[0]}
+    u, c = sess.run(["x0_uncond", "x0_cond"], batch)
+    assert u.shape == c.shape == (2, 48, N_FEATURES)
+    for b, feeds in enumerate(items):
+        one = sess.run(["x0_uncond", "x0_cond"], feeds)
+        assert np.abs(one[0][0] - u[b]).max() <= 1e-5 and np.abs(one[1][0] - c[b]).max() <= 1e-5
 
 
 def test_reexport_returns_the_same_version_and_never_overwrites(exported, tmp_path):

@@ -45,6 +45,13 @@ NUM_TRAIN_TIMESTEPS = 1000
 BETA_START = 1e-4
 BETA_END = 0.02
 
+# The sampling a model directory ships with (manifest.json "sampling"); the evaluator's steps x w table decides
+# them, and the studio, the backend and `amd generate` all read them from the manifest, not from here.
+DEFAULT_STEPS = 10
+DEFAULT_ETA = 0.0
+DEFAULT_W = 2.5
+DEFAULT_VARIANT = "ddim"
+
 Model = Callable[[np.ndarray, int], tuple[np.ndarray, np.ndarray]]
 Variant = Literal["ddim", "renoise"]
 OnStep = Callable[[int, int, np.ndarray, np.ndarray], None]
