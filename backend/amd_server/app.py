@@ -23,6 +23,7 @@ from .clips import SqliteClipRepository
 from .errors import PROBLEM_MEDIA_TYPE, install_error_handlers
 from .limits import load_limits
 from .middleware import CSP, SECURITY_HEADERS, ContractMiddleware
+from .model_files import ModelFiles, default_model_dir
 from .ratelimit import RateLimiter
 from .routes import build_router
 from .settings import Settings
@@ -37,7 +38,7 @@ mimetypes.add_type("text/javascript", ".mjs")
 TELEMETRY_OFF: TelemetryConfig = {"tracing": False, "metrics": False, "logs": False, "auto_configure": False}
 
 
-API_PATHS = ("/api", "/c", "/openapi.json")
+API_PATHS = ("/api", "/c", "/models", "/openapi.json")
 
 
 class StudioFiles(Mount):
@@ -86,6 +87,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     unknown = set(settings.rate_quota) - set(limits.rate_per_ip.quota)
     if unknown:
         raise ValueError(f"rate quota for unknown buckets {sorted(unknown)}; known: {sorted(limits.rate_per_ip.quota)}")
+    # The model first: a refused model must stop the start before anything is opened or bound.
+    model = ModelFiles(settings.model_dir or default_model_dir())
     repo = SqliteClipRepository(settings.db_path, limits.clip_id)  # refuses to start on bad pragmas or damage
 
     @asynccontextmanager
@@ -105,6 +108,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.limits = limits
     app.state.repo = repo
+    app.state.model = model
     app.state.limiter = RateLimiter(
         {**limits.rate_per_ip.quota, **settings.rate_quota},
         limits.rate_per_ip.window_s,
@@ -119,6 +123,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             allow_headers=["Content-Type"],
         )
     app.add_middleware(ContractMiddleware, texts=texts)  # outermost: sees every response
-    app.include_router(build_router(limits, texts, static / "index.html"))
+    app.include_router(build_router(limits, texts, static / "index.html", model))
     app.router.routes.append(StudioFiles("/", app=StaticFiles(directory=static, html=True), name="studio"))
     return app

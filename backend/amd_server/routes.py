@@ -6,11 +6,11 @@ definition time, and some name dependencies local to `build_router`.
 
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Annotated, Literal, TypeVar
+from typing import Annotated, Any, Literal, TypeVar
 
 from fastapi import APIRouter, Depends, Response, status
 from fastapi.responses import FileResponse, HTMLResponse
-from pydantic import BaseModel
+from pydantic import BaseModel, Field
 from starlette.concurrency import run_in_threadpool
 from starlette.convertors import Convertor, register_url_convertor
 
@@ -20,6 +20,7 @@ from .deps import get_repo, rate_limited
 from .errors import ApiError, ProblemText, problem_responses
 from .ids import ClipIdFormat
 from .limits import Limits
+from .model_files import IMMUTABLE, ModelFiles
 from .spec import SpecModels, validate_clip
 
 T = TypeVar("T")
@@ -51,6 +52,22 @@ class ClipCreated(BaseModel):
     url: str
 
 
+class ModelFile(BaseModel):
+    url: str
+    bytes: int
+    sha384: str = Field(description="Subresource Integrity form: sha384-<base64>")
+
+
+class ModelInfo(BaseModel):
+    """The model version this server runs: its manifest as exported, and where each file is served."""
+
+    version: str
+    manifest: dict[str, Any]
+    files: dict[str, ModelFile] = Field(
+        description="denoiser.onnx, duration.onnx, stats.json, skeleton.json, text_encoder.onnx, tokenizer.json"
+    )
+
+
 async def _in_store(fn: Callable[..., T], *args: object) -> T:
     try:
         return await run_in_threadpool(fn, *args)
@@ -58,7 +75,7 @@ async def _in_store(fn: Callable[..., T], *args: object) -> T:
         raise ApiError("storage_unavailable", retry_after_s=STORAGE_RETRY_AFTER_S) from e
 
 
-def build_router(limits: Limits, texts: Mapping[str, ProblemText], index_html: Path) -> APIRouter:
+def build_router(limits: Limits, texts: Mapping[str, ProblemText], index_html: Path, model: ModelFiles) -> APIRouter:
     models = SpecModels(limits)
     id_format = ClipIdFormat(limits.clip_id)
     clip_body = json_body(limits.clip_body_bytes, limits.json_max_depth)
@@ -75,6 +92,31 @@ def build_router(limits: Limits, texts: Mapping[str, ProblemText], index_html: P
     async def get_limits() -> Limits:
         """Every limit, as in `limits.json`: the studio validates with the same numbers."""
         return limits
+
+    model_info = ModelInfo(version=model.version, manifest=model.manifest, files=model.listing)  # type: ignore[arg-type]
+
+    @router.get("/api/models", responses=problems())
+    async def get_models() -> ModelInfo:
+        """The loaded model: the studio fetches each file from its url and checks it against its sha384."""
+        return model_info
+
+    @router.get(
+        "/models/{version}/{name}",
+        response_class=Response,
+        responses={
+            status.HTTP_200_OK: {
+                "description": "A file of the loaded version (or `text`: the text encoder and its tokenizer)",
+                "content": {"application/octet-stream": {}, JSON_MEDIA_TYPE: {}},
+            },
+            **problems("not_found"),
+        },
+    )
+    async def model_file(version: str, name: str) -> Response:
+        """Served from memory, the bytes whose hashes were checked at start; a lookup, never a path on disk."""
+        served = model.files.get(f"/models/{version}/{name}")
+        if served is None:
+            raise ApiError("not_found")
+        return Response(served.data, media_type=served.media_type, headers={"Cache-Control": IMMUTABLE})
 
     @router.post(
         "/api/clips",

@@ -3,8 +3,9 @@
 `AMD_HOST`, `AMD_PORT`, `AMD_STATIC_DIR` (read by `from_env`); `AMD_DB_PATH` (the clip store, default under
 the ignored `.cache/`), `AMD_LIMITS_PATH` (default `limits.json` at the repository root), `AMD_RATE_QUOTA`
 (`bucket=n,...` replacing limits.json's per-window quotas, for tests and benchmarks) and `AMD_CORS_ORIGINS`
-(comma-separated; none by default, so no Access-Control-Allow-* header is ever sent). The last four are
-read as field defaults, so a caller that builds `Settings(host=..., port=...)` from its own arguments
+(comma-separated; none by default, so no Access-Control-Allow-* header is ever sent) and `AMD_MODEL_DIR`
+(the model version directory; default `models/<version of models/current.json>`). These are read as field
+defaults, so a caller that builds `Settings(host=..., port=...)` from its own arguments
 still gets them.
 """
 
@@ -27,6 +28,11 @@ def _env_quota() -> Mapping[str, int]:
     return {name.strip(): int(value) for name, _, value in pairs}
 
 
+def _env_optional_path(name: str) -> Path | None:
+    value = os.environ.get(name)
+    return Path(value) if value else None
+
+
 def _env_origins() -> tuple[str, ...]:
     return tuple(o.strip() for o in os.environ.get("AMD_CORS_ORIGINS", "").split(",") if o.strip())
 
@@ -40,6 +46,7 @@ class Settings:
     limits_path: Path = field(default_factory=lambda: _env_path("AMD_LIMITS_PATH", REPO_ROOT / "limits.json"))
     rate_quota: Mapping[str, int] = field(default_factory=_env_quota)
     cors_origins: tuple[str, ...] = field(default_factory=_env_origins)
+    model_dir: Path | None = field(default_factory=lambda: _env_optional_path("AMD_MODEL_DIR"))
     rate_max_addresses: int = 10_000  # distinct socket addresses tracked by the rate limiter
     max_header_bytes: int = 16 * 1024  # RELIABILITY.md section 3: larger headers get h11's plain 431/400
     shutdown_timeout_s: int = 10  # in-flight requests get this long after SIGTERM

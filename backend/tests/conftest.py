@@ -1,22 +1,31 @@
-"""Every backend test gets its own SQLite file and no stray AMD_* overrides from the caller's environment."""
+"""Every backend test gets its own SQLite file, the session's tiny model, and no stray AMD_* overrides from the
+caller's environment."""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
+from pathlib import Path
 
 import pytest
 from amd_server.app import create_app
 from amd_server.settings import Settings
 from fastapi import FastAPI
 from fastapi.testclient import TestClient
-from support import write_studio
+from support import make_tiny_model, write_studio
+
+
+@pytest.fixture(scope="session")
+def model_dir(tmp_path_factory) -> Path:
+    """A complete random-weight model directory, exported through the real export code, once per session."""
+    return make_tiny_model(tmp_path_factory.mktemp("model"))
 
 
 @pytest.fixture(autouse=True)
-def _isolated_store(tmp_path_factory, monkeypatch):
+def _isolated_store(tmp_path_factory, monkeypatch, model_dir):
     # Outside any static root: the server refuses a store that it would serve as a file.
     monkeypatch.setenv("AMD_DB_PATH", str(tmp_path_factory.mktemp("store") / "clips.sqlite3"))
-    for name in ("AMD_LIMITS_PATH", "AMD_RATE_QUOTA", "AMD_CORS_ORIGINS"):
+    monkeypatch.setenv("AMD_MODEL_DIR", str(model_dir))  # read by Settings and by the real servers' env
+    for name in ("AMD_LIMITS_PATH", "AMD_RATE_QUOTA", "AMD_CORS_ORIGINS", "AMD_TEST_HOOKS"):
         monkeypatch.delenv(name, raising=False)
 
 

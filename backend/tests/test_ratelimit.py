@@ -52,6 +52,8 @@ def test_addresses_and_buckets_are_separate_and_the_table_is_bounded():
 def test_L2_clip_writes_past_the_quota_get_429_and_another_address_is_unaffected(make_app):
     quota = LIMITS.rate_per_ip.quota["clip_write"]
     app = make_app()
+    # A stopped clock: on a busy machine 60 writes can take longer than the 1 s in which a token comes back.
+    app.state.limiter = RateLimiter(LIMITS.rate_per_ip.quota, LIMITS.rate_per_ip.window_s, 10, clock=Clock())
     with TestClient(app, client=("10.0.0.1", 4000)) as one, TestClient(app, client=("10.0.0.2", 4000)) as two:
         codes = [one.post("/api/clips", json=clip()).status_code for _ in range(quota)]
         assert codes == [201] * quota
