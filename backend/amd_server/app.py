@@ -7,6 +7,7 @@ CSP of RELIABILITY.md section 4 and a server-generated X-Request-ID; every non-2
 from __future__ import annotations
 
 import mimetypes
+import os
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
@@ -24,6 +25,7 @@ from .errors import PROBLEM_MEDIA_TYPE, install_error_handlers
 from .limits import load_limits
 from .middleware import CSP, SECURITY_HEADERS, ContractMiddleware
 from .model_files import ModelFiles, default_model_dir
+from .pool import WorkPool
 from .ratelimit import RateLimiter
 from .routes import build_router
 from .settings import Settings
@@ -91,9 +93,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     model = ModelFiles(settings.model_dir or default_model_dir())
     repo = SqliteClipRepository(settings.db_path, limits.clip_id)  # refuses to start on bad pragmas or damage
 
+    workers = settings.pool_workers or limits.pool.workers_per_cpu * len(os.sched_getaffinity(0))
+    pool = WorkPool(workers, workers * limits.pool.queue_per_worker)
+
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         yield
+        # uvicorn has drained the requests by now; admitted jobs still finish before the store closes
+        pool.shutdown()
         repo.close()
 
     app = StudioAPI(
@@ -109,6 +116,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.limits = limits
     app.state.repo = repo
     app.state.model = model
+    app.state.pool = pool
     app.state.limiter = RateLimiter(
         {**limits.rate_per_ip.quota, **settings.rate_quota},
         limits.rate_per_ip.window_s,

@@ -11,6 +11,8 @@ restores and then calls must not be the defaults that kill the process).
 from __future__ import annotations
 
 import signal
+from types import FrameType
+from typing import Any
 
 import uvicorn
 
@@ -31,9 +33,19 @@ def uvicorn_config(settings: Settings) -> uvicorn.Config:
     )
 
 
+class StudioServer(uvicorn.Server):
+    """uvicorn's server, which on SIGTERM/SIGINT also closes the work pool to new jobs at once: a request that
+    arrives on a kept-alive connection while the others drain gets 503 `shutting_down`, not a place."""
+
+    def handle_exit(self, sig: int, frame: FrameType | None) -> None:
+        app: Any = self.config.app  # the FastAPI instance create_app built (uvicorn_config passes it)
+        app.state.pool.begin_shutdown()
+        super().handle_exit(sig, frame)
+
+
 def serve(settings: Settings) -> None:
     config = uvicorn_config(settings)
     print(f"amd serve: http://{settings.host}:{settings.port}/ (Ctrl-C to stop)", flush=True)
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda signum, frame: None)  # uvicorn installs its own while serving
-    uvicorn.Server(config).run()
+    StudioServer(config).run()
