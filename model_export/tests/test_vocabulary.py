@@ -1,0 +1,120 @@
+"""What the model knows: card, int8 bank, understanding and the badge's calibration (issue 8)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from amd.data import prepare as prep
+from amd.text_encoder import EmbeddingCache
+from amd.vocabulary import (
+    badge,
+    bank_array,
+    build_vocabulary,
+    caption_bank,
+    choose_thresholds,
+    known_prompts,
+    quantise,
+    read_prompt_list,
+    roc_auc,
+    understand,
+    vocabulary_card,
+)
+
+TAKES = [
+    {"split": "train", "content": "walk", "style": "elderly", "n_frames": 1200, "captions": ["an old man walks", "x"]},
+    {"split": "train", "content": "walk", "style": "neutral", "n_frames": 600, "captions": ["a person walks", "x"]},
+    {"split": "train", "content": "dance", "style": "salsa", "n_frames": 2400, "captions": ["a person dances salsa"]},
+    {"split": "test", "content": "run", "style": "neutral", "n_frames": 600, "captions": ["runs"]},
+    {"split": "test", "content": "walk", "style": "neutral", "n_frames": 60, "captions": [], "heldout_captions": ["h"]},
+]
+
+
+def _unit(rng: np.random.Generator, n: int, d: int = 16) -> np.ndarray:
+    v = rng.normal(size=(n, d))
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
+def test_card_counts_training_takes_only_with_minutes_examples_and_dance_styles():
+    card = vocabulary_card(TAKES)
+    assert set(card["contents"]) == {"walk", "dance"}  # the test take's "run" was never trained on
+    assert card["contents"]["walk"] == {
+        "takes": 2,
+        "minutes": 1.5,
+        "examples": ["an old man walks", "x", "a person walks"],
+    }
+    assert card["styles"]["salsa"] == {"takes": 1, "minutes": 2.0}
+    assert card["dance_styles"] == ["salsa"]
+
+
+def test_bank_is_distinct_training_captions_with_their_labels():
+    captions, contents, styles = caption_bank(TAKES)
+    assert captions == ["an old man walks", "x", "a person walks", "a person dances salsa"]
+    assert contents == ["walk", "walk", "walk", "dance"] and styles[0] == "elderly" and styles[1] == "elderly"
+    assert known_prompts(TAKES) == ["h"]
+
+
+def test_quantise_keeps_cosine_within_a_percent_and_never_clips():
+    e = _unit(np.random.default_rng(0), 200, 384)
+    q = quantise(e)
+    assert q.dtype == np.int8 and np.abs(q).max() <= 127
+    cos = (q.astype(np.float64) @ e[0]) / 127
+    np.testing.assert_allclose(cos, e @ e[0], atol=0.01)
+
+
+def test_roc_auc_on_known_cases():
+    assert roc_auc(np.array([0.9, 0.8]), np.array([0.1, 0.2])) == 1.0
+    assert roc_auc(np.array([0.1]), np.array([0.9])) == 0.0
+    assert roc_auc(np.array([0.5, 0.5]), np.array([0.5])) == 0.5
+    assert roc_auc(np.array([0.9, 0.3]), np.array([0.5, 0.1])) == 0.75
+
+
+def test_thresholds_follow_the_precision_and_kept_share_rules():
+    known = np.linspace(0.6, 1.0, 100)
+    unknown = np.linspace(0.2, 0.7, 100)
+    t_unknown, t_known = choose_thresholds(known, unknown)
+    assert t_unknown <= t_known
+    calls = [badge(s, t_unknown, t_known) for s in known]
+    assert calls.count("unknown") <= 5  # >= 95 % of known prompts are never called unknown
+    tp, fp = int((known >= t_known).sum()), int((unknown >= t_known).sum())
+    assert tp / (tp + fp) >= 0.99
+    # perfectly separated sets: the thresholds meet between them, no unsure band
+    t_u, t_k = choose_thresholds(np.array([0.9, 0.95]), np.array([0.1, 0.2]))
+    assert t_u == t_k and 0.2 < t_k <= 0.9
+
+
+def test_understanding_votes_content_and_style_over_the_nearest_and_badges_by_similarity():
+    rng = np.random.default_rng(1)
+    emb = _unit(rng, 4)
+    table = dict(zip(caption_bank(TAKES)[0], emb, strict=True))
+
+    def embed(texts: list[str]) -> np.ndarray:
+        return np.stack([table[t] if t in table else _unit(rng, 1)[0] for t in texts])
+
+    vocab = build_vocabulary(TAKES, embed, outside=["o1", "o2", "o3"])
+    assert bank_array(vocab).shape == (4, 16)
+    u = understand(vocab, emb[3])  # exactly the salsa caption
+    assert u["nearest"][0]["caption"] == "a person dances salsa" and u["similarity"] == pytest.approx(1.0, abs=0.01)
+    assert u["content"] == "dance" and u["style"] == "salsa" and u["badge"] == "known"
+    assert len(u["nearest"]) == 4  # fewer captions than NEAREST: all of them
+
+
+def test_outside_prompts_are_enough_distinct_and_never_training_captions():
+    outside = read_prompt_list()
+    assert len(outside) >= 100 and len(set(outside)) == len(outside)
+    takes = json.loads((prep.prepare(quiet=True) / "index.json").read_text())["takes"]
+    captions = set(caption_bank(takes)[0])
+    assert not captions & set(outside)
+    assert len(known_prompts(takes)) >= 100
+
+
+def test_calibration_on_the_real_bank_separates_held_out_phrasings_from_outside_prompts():
+    takes = json.loads((prep.prepare(quiet=True) / "index.json").read_text())["takes"]
+    vocab = build_vocabulary(takes, EmbeddingCache().get_many)
+    cal = vocab["calibration"]
+    assert cal["roc_auc_held_out_half"] > 0.9
+    assert cal["t_unknown"] <= cal["t_known"]
+    assert cal["held_out_half"]["known"]["recall"] > 0.8
+    swim = understand(vocab, EmbeddingCache().get_many(["a person swims the breaststroke across a pool"])[0])
+    assert swim["badge"] != "known"
