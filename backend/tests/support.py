@@ -24,17 +24,7 @@ JSON = {"content-type": "application/json"}
 
 def make_tiny_model(folder: Path) -> Path:
     """`python -m amd.tiny_model DIR`: the tiny random-weight model, as a path to its version directory."""
-    import importlib.util
-
-    if importlib.util.find_spec("amd.tiny_model") is not None:
-        cmd = [sys.executable, "-m", "amd.tiny_model", str(folder)]
-    else:  # TEMPORARY until amd.tiny_model lands: the export test's random checkpoint through the real export
-        code = (
-            "import sys; sys.path.insert(0, sys.argv[2]); from pathlib import Path; "
-            "from test_export import write_checkpoint; from amd.export import export_model; "
-            "root = Path(sys.argv[1]); print(export_model(write_checkpoint(root), root / 'models'))"
-        )
-        cmd = [sys.executable, "-c", code, str(folder), str(REPO_ROOT / "model_export" / "tests")]
+    cmd = [sys.executable, "-m", "amd.tiny_model", str(folder)]
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     if out.returncode != 0:
         raise RuntimeError(f"amd.tiny_model failed ({out.returncode}): {out.stderr[-2000:]}")

@@ -146,3 +146,7 @@ def test_a_missing_model_directory_is_refused_with_what_to_do(make_app, tmp_path
         default_model_dir(tmp_path)
     (tmp_path / "current.json").write_text(json.dumps({"version": "abc"}))
     assert default_model_dir(tmp_path) == tmp_path / "abc"
+
+
+def test_the_default_model_is_the_one_current_json_names(model_dir):
+    assert default_model_dir(model_dir.parent) == model_dir  # amd.tiny_model writes current.json as export does
