@@ -52,7 +52,7 @@ describe('Playhead', () => {
     expect(p.getSnapshot()).toBe(before);
     p.toggle();
     expect(listener).toHaveBeenCalledTimes(1);
-    expect(p.getSnapshot()).toEqual({ frame: 0, nFrames: 10, fps: 20, playing: true });
+    expect(p.getSnapshot()).toEqual({ frame: 0, nFrames: 10, fps: 20, playing: true, speed: 1, loop: true });
     unsubscribe();
     p.toggle();
     expect(listener).toHaveBeenCalledTimes(1);
@@ -64,6 +64,48 @@ describe('Playhead', () => {
     expect(p.playing).toBe(false);
     p.reset(0, 20);
     p.step(1);
+    expect(p.frame).toBe(0);
+  });
+
+  it('plays at 0.25x to 2x, clamped', () => {
+    const p = new Playhead(100, 20);
+    p.play();
+    p.setSpeed(2);
+    p.advance(0.5);
+    expect(p.frame).toBe(20);
+    p.setSpeed(0.25);
+    p.advance(0.4);
+    expect(p.frame).toBe(22);
+    p.setSpeed(10);
+    expect(p.speed).toBe(2);
+    p.setSpeed(0);
+    expect(p.speed).toBe(0.25);
+  });
+
+  it('stops on the last frame when not looping, and plays again from the start', () => {
+    const p = new Playhead(10, 20);
+    p.setLoop(false);
+    p.play();
+    p.advance(0.7);
+    expect(p.frame).toBe(9);
+    expect(p.playing).toBe(false);
+    p.play();
+    expect(p.frame).toBe(0);
+    expect(p.playing).toBe(true);
+  });
+
+  it('keeps its place while the clip grows or its tail is cut', () => {
+    const p = new Playhead(40, 20);
+    p.play();
+    p.advance(1.5);
+    expect(p.frame).toBe(30);
+    p.extend(80);
+    expect(p.frame).toBe(30);
+    p.advance(1);
+    expect(p.frame).toBe(50); // no loop at the old end
+    p.extend(45);
+    expect(p.frame).toBe(44);
+    p.advance(0.05);
     expect(p.frame).toBe(0);
   });
 });

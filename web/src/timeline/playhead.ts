@@ -1,4 +1,5 @@
-// Where playback is: a frame index, playing or not, looping over one take's frames. Pure (no DOM,
+// Where playback is: a frame index, playing or not, at a speed, looping (or stopping) at the end of
+// one clip's frames. A clip may grow while it plays (streamed generation: `extend`). Pure (no DOM,
 // no clock of its own): the viewer's clock calls `advance`, the UI reads snapshots through
 // `subscribe`/`getSnapshot` (the shape useSyncExternalStore wants) and only re-renders when the
 // frame or the play state changes, never for pose data.
@@ -8,7 +9,14 @@ export interface PlayheadState {
   readonly nFrames: number;
   readonly fps: number;
   readonly playing: boolean;
+  /** Playback rate, SPEED_MIN to SPEED_MAX (1 = real time). */
+  readonly speed: number;
+  /** At the end: back to the start (true) or stop on the last frame. */
+  readonly loop: boolean;
 }
+
+export const SPEED_MIN = 0.25;
+export const SPEED_MAX = 2;
 
 type Listener = () => void;
 
@@ -18,7 +26,7 @@ export class Playhead {
   private readonly listeners = new Set<Listener>();
 
   constructor(nFrames = 0, fps = 20) {
-    this.state = { frame: 0, nFrames, fps, playing: false };
+    this.state = { frame: 0, nFrames, fps, playing: false, speed: 1, loop: true };
   }
 
   get frame(): number {
@@ -33,6 +41,12 @@ export class Playhead {
   get playing(): boolean {
     return this.state.playing;
   }
+  get speed(): number {
+    return this.state.speed;
+  }
+  get loop(): boolean {
+    return this.state.loop;
+  }
 
   readonly getSnapshot = (): PlayheadState => this.state;
 
@@ -46,11 +60,37 @@ export class Playhead {
     if (!Number.isInteger(nFrames) || nFrames < 0) throw new RangeError(`bad nFrames ${nFrames}`);
     if (!(fps > 0)) throw new RangeError(`bad fps ${fps}`);
     this.time = 0;
-    this.set({ frame: 0, nFrames, fps, playing: this.state.playing && nFrames > 1 });
+    this.set({ ...this.state, frame: 0, nFrames, fps, playing: this.state.playing && nFrames > 1 });
+  }
+
+  /**
+   * The same clip, now `nFrames` long (more frames arrived, or a regenerated tail is shorter): the
+   * frame on screen stays where it is when it still exists.
+   */
+  extend(nFrames: number): void {
+    if (!Number.isInteger(nFrames) || nFrames < 0) throw new RangeError(`bad nFrames ${nFrames}`);
+    const last = Math.max(nFrames - 1, 0);
+    const frame = Math.min(this.state.frame, last);
+    if (frame !== this.state.frame) this.time = frame / this.state.fps;
+    this.set({ ...this.state, frame, nFrames, playing: this.state.playing && nFrames > 1 });
+  }
+
+  /** Sets the rate, clamped to SPEED_MIN..SPEED_MAX. */
+  setSpeed(speed: number): void {
+    const s = Number.isFinite(speed) ? Math.min(Math.max(speed, SPEED_MIN), SPEED_MAX) : 1;
+    this.set({ ...this.state, speed: s });
+  }
+
+  setLoop(loop: boolean): void {
+    this.set({ ...this.state, loop });
   }
 
   play(): void {
-    if (this.state.nFrames > 1) this.set({ ...this.state, playing: true });
+    const { nFrames, frame, loop } = this.state;
+    if (nFrames < 2) return;
+    // Play at the end of a clip that does not loop: from the start again.
+    if (!loop && frame === nFrames - 1) this.seek(0);
+    this.set({ ...this.state, playing: true });
   }
 
   pause(): void {
@@ -78,12 +118,18 @@ export class Playhead {
     this.seek((((this.state.frame + delta) % n) + n) % n);
   }
 
-  /** Moves time on by `seconds` while playing, looping at the end. */
+  /** Moves time on by `seconds` of wall time while playing (times the speed), looping or stopping at the end. */
   advance(seconds: number): void {
-    const { nFrames, fps, playing } = this.state;
+    const { nFrames, fps, playing, speed, loop } = this.state;
     if (!playing || nFrames < 2 || !(seconds > 0)) return;
     const duration = nFrames / fps;
-    this.time = (this.time + seconds) % duration;
+    const t = this.time + seconds * speed;
+    if (t >= duration && !loop) {
+      this.time = (nFrames - 1) / fps;
+      this.set({ ...this.state, frame: nFrames - 1, playing: false });
+      return;
+    }
+    this.time = t % duration;
     // The small epsilon keeps t = k / fps on frame k despite rounding in the division.
     const frame = Math.min(Math.floor(this.time * fps + 1e-9), nFrames - 1);
     if (frame !== this.state.frame) this.set({ ...this.state, frame });
@@ -95,7 +141,9 @@ export class Playhead {
       prev.frame === next.frame &&
       prev.nFrames === next.nFrames &&
       prev.fps === next.fps &&
-      prev.playing === next.playing
+      prev.playing === next.playing &&
+      prev.speed === next.speed &&
+      prev.loop === next.loop
     ) {
       return;
     }

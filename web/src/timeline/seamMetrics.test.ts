@@ -74,11 +74,11 @@ describe('seamReadouts', () => {
   });
 
   it('reads the reference figures of a manifest, ignoring what is missing or not a number', () => {
-    expect(readReference({ reference: { peak_jerk: 0.05, foot_skate: 0.1, auj: 1 } })).toEqual({
-      peak_jerk: 0.05,
+    expect(readReference({ reference: { transition_jerk: 0.05, foot_skate: 0.1, auj: 1 } })).toEqual({
+      transition_jerk: 0.05,
       foot_skate: 0.1,
     });
-    expect(readReference({ reference: { peak_jerk: 'x' } })).toEqual({});
+    expect(readReference({ reference: { transition_jerk: 'x' } })).toEqual({});
     expect(readReference({})).toEqual({});
     expect(readReference(null)).toEqual({});
   });

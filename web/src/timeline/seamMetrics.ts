@@ -87,9 +87,13 @@ export function footSkateRatio(
   return skating.reduce((s, x) => s + x, 0) / steps;
 }
 
-/** The manifest's real-data figures the readout compares against (absent ones are not shown). */
+/**
+ * The manifest's real-data figures the readout compares against (absent ones are not shown):
+ * `transition_jerk`, the mean over real seams of each one's peak jerk in its window (what one seam's
+ * `peakJerk` compares with), and `foot_skate`, the mean skating ratio of real takes.
+ */
 export interface SeamReference {
-  readonly peak_jerk?: number;
+  readonly transition_jerk?: number;
   readonly foot_skate?: number;
 }
 
@@ -133,10 +137,10 @@ export function readReference(manifest: Record<string, unknown> | null): SeamRef
     const v: unknown = (ref as Record<string, unknown>)[key];
     return typeof v === 'number' && Number.isFinite(v) ? v : undefined;
   };
-  const out: { peak_jerk?: number; foot_skate?: number } = {};
-  const peak = pick('peak_jerk');
+  const out: { transition_jerk?: number; foot_skate?: number } = {};
+  const jerk = pick('transition_jerk');
   const skate = pick('foot_skate');
-  if (peak !== undefined) out.peak_jerk = peak;
+  if (jerk !== undefined) out.transition_jerk = jerk;
   if (skate !== undefined) out.foot_skate = skate;
   return out;
 }

@@ -1,4 +1,4 @@
-// The three.js view of one take: a plain class that owns the renderer, the scene, the camera, the
+// The three.js view of one clip (a corpus take or a generated timeline): a plain class that owns the renderer, the scene, the camera, the
 // orbit controls and the one clock. It reads poses straight from the joints array (T × J × 3) on each
 // animation frame, so no pose data passes through React. Mounted by `ui/ViewerCanvas.tsx`.
 import {
@@ -92,7 +92,7 @@ export class Viewer {
   );
   private readonly grid = floorGrid(STAGE_SIZE_M, GRID_STEP_M, GRID);
 
-  private motion: Float64Array = new Float64Array(0);
+  private motion: Float32Array | Float64Array = new Float64Array(0);
   private drawnFrame = -1;
   private followHeight = 0.9;
   private dirty = true;
@@ -137,11 +137,8 @@ export class Viewer {
   }
 
   /** Plays `joints` (nFrames × J × 3, metres) from frame 0; the view jumps to the new root. */
-  setMotion(joints: Float64Array, nFrames: number, fps: number): void {
-    const stride = this.skeleton.nJoints * 3;
-    if (joints.length !== nFrames * stride) {
-      throw new RangeError(`joints has ${joints.length} values, expected ${nFrames} × ${stride}`);
-    }
+  setMotion(joints: Float32Array | Float64Array, nFrames: number, fps: number): void {
+    this.checkLength(joints, nFrames);
     this.motion = joints;
     this.playhead.reset(nFrames, fps);
     this.drawnFrame = -1;
@@ -158,8 +155,36 @@ export class Viewer {
     this.dirty = true;
   }
 
+  /**
+   * The same clip with more (or regenerated) frames: playback keeps its place and its camera, so a
+   * streamed generation plays on while later segments arrive.
+   */
+  updateMotion(joints: Float32Array | Float64Array, nFrames: number): void {
+    if (this.playhead.nFrames === 0) {
+      this.setMotion(joints, nFrames, this.playhead.fps);
+      return;
+    }
+    this.checkLength(joints, nFrames);
+    this.motion = joints;
+    this.playhead.extend(nFrames);
+    this.drawnFrame = -1; // the frame on screen may have new data
+    this.dirty = true;
+  }
+
+  /** The whole clip being shown: nFrames × J × 3 (a view; do not modify). */
+  clipJoints(): Float32Array | Float64Array {
+    return this.motion.subarray(0, this.playhead.nFrames * this.skeleton.nJoints * 3);
+  }
+
+  private checkLength(joints: Float32Array | Float64Array, nFrames: number): void {
+    const stride = this.skeleton.nJoints * 3;
+    if (joints.length < nFrames * stride) {
+      throw new RangeError(`joints has ${joints.length} values, expected ${nFrames} × ${stride}`);
+    }
+  }
+
   /** The pose on screen: J × 3 numbers, a view into the motion (do not keep it across frames). */
-  currentPose(): Float64Array {
+  currentPose(): Float32Array | Float64Array {
     const stride = this.skeleton.nJoints * 3;
     const f = this.playhead.frame;
     return this.motion.subarray(f * stride, (f + 1) * stride);
