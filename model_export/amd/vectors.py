@@ -17,6 +17,7 @@ from .core.features import canonicalize, features_to_joints, joints_to_features
 from .core.rotation import rotate_y
 from .core.skeleton import PARENTS, Skeleton
 from .data.prepare import load_prepared, prepared_dir
+from .io_vectors import write_bvh_import_vectors
 
 FEATURES_TOLERANCE_M = 1e-6
 REAL_CASE_FRAMES = 60
@@ -220,4 +221,5 @@ def write_vectors(out: Path) -> list[Path]:
     f2j = out / "features_to_joints.json"
     doc = {"tolerance_m": FEATURES_TOLERANCE_M, "skeleton": skeleton.to_json(), "cases": cases}
     f2j.write_text(json.dumps(doc, separators=(",", ":")) + "\n")
+    contract.extend(write_bvh_import_vectors(out, skeleton))  # bvh_namings.json, bvh_import.json
     return [*contract, skel_path, f2j]
