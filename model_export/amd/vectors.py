@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .core import noise, sampler
+from .core import noise, sampler, timeline
 from .core.features import canonicalize, features_to_joints, joints_to_features
 from .core.rotation import rotate_y
 from .core.skeleton import PARENTS, Skeleton
@@ -181,11 +181,328 @@ def _sampler_doc() -> dict:
     }
 
 
+# ----------------------------------------------------------------------------- the timeline (core/timeline.py)
+
+# The tiny fixed model of the timeline vectors: every conditioning input moves the output, it is padding- and
+# batch-invariant, and it needs only IEEE + - * / and |.| (see TOY_MODEL on softsign). D = 6 features, E = 4
+# text dimensions, P = 8 previous frames, at most 96 frames per segment.
+TIMELINE_TOY_MODEL = (
+    "per item b, frame f < length, feature d (E = text width): m_d = sum_p mask_p prev_p,d / max(1, sum_p mask_p), "
+    "has = max_p mask_p, base = 0.9 x_f,d + 0.25 m_d + 0.2 has text_prev[d mod E] + 0.1 t / T + 0.05 f / length; "
+    "x0_uncond = s(base), x0_cond = s(base + 0.3 text_cur[d mod E]), s(z) = z / (1 + |z|); frames >= length are 0"
+)
+TIMELINE_TOY_SHAPE = timeline.ModelShape(prev_frames=8, max_frames=96, frames_per_token=4, n_features=6)
+TIMELINE_TOY_TEXT_DIM = 4
+TIMELINE_TOLERANCE = 1e-6
+TIMELINE_DECIMALS = 9
+
+
+def timeline_toy_denoiser(x: np.ndarray, t: int, c: timeline.Conditioning) -> tuple[np.ndarray, np.ndarray]:
+    """TIMELINE_TOY_MODEL over a batch (a timeline.BatchDenoiser)."""
+    _, f, d = x.shape
+    idx = np.arange(d) % c.text_cur.shape[1]
+    m = (c.prev_mask[:, :, None] * c.prev_motion).sum(axis=1) / np.maximum(1.0, c.prev_mask.sum(axis=1))[:, None]
+    has = c.prev_mask.max(axis=1)
+    frame = np.arange(f, dtype=np.float64)
+    base = (
+        0.9 * x
+        + 0.25 * m[:, None, :]
+        + 0.2 * has[:, None, None] * c.text_prev[:, None, idx]
+        + 0.1 * t / sampler.NUM_TRAIN_TIMESTEPS
+        + 0.05 * frame[None, :, None] / c.length[:, None, None]
+    )
+    valid = (np.arange(f)[None, :] < c.length[:, None])[..., None]
+    return (
+        np.where(valid, _softsign(base), 0.0),
+        np.where(valid, _softsign(base + 0.3 * c.text_cur[:, None, idx]), 0.0),
+    )
+
+
+def _toy_spec(blocks: list[tuple[str, float, int]], modes: list[str]) -> dict:
+    return {"blocks": [{"prompt": p, "duration_s": d, "seed": s} for p, d, s in blocks], "modes": modes}
+
+
+_EVERY_MODE = _toy_spec(
+    [("walk", 2.0, 11), ("turn left", 2.2, 12), ("wave", 2.0, 13), ("jump", 2.4, 14), ("sit down", 2.2, 15)],
+    ["AMD", "J", "I", "F"],
+)
+_THREE_AMD = _toy_spec([("walk", 2.0, 1), ("run", 2.2, 2), ("stop", 2.4, 3)], ["AMD", "AMD"])
+_TWO = _toy_spec([("walk", 2.0, 5), ("run", 2.0, 6)], ["AMD"])
+_RESEEDED = {**_EVERY_MODE, "blocks": [dict(b) for b in _EVERY_MODE["blocks"]]}
+_RESEEDED["blocks"][3]["seed"] = 99
+
+
+@dataclasses.dataclass(frozen=True)
+class TimelineCase:
+    name: str
+    spec: dict
+    sampling: timeline.Sampling = timeline.Sampling(steps=4, eta=0.5, w=2.5, variant="ddim")
+    prev_frames: int = 0  # a user previous motion of this many frames (formula in _toy_prev)
+    previous: str | None = None  # partial regeneration: the earlier timeline is this case's result
+    from_block: int | None = None
+
+
+TIMELINE_CASES = (
+    TimelineCase("one block", _toy_spec([("walk", 2.0, 7)], [])),
+    TimelineCase("three blocks, AMD seams", _THREE_AMD),
+    TimelineCase("every mode: AMD, J, I, F", _EVERY_MODE),
+    TimelineCase("renoise variant, eta 0", _EVERY_MODE, timeline.Sampling(3, 0.0, 2.0, "renoise")),
+    TimelineCase(
+        "J refused: three blocks joined past max_frames",
+        _toy_spec([("walk", 2.0, 1), ("run", 2.4, 2), ("stop", 2.6, 3)], ["J", "J"]),
+    ),
+    TimelineCase("user previous motion (12 frames > P)", _TWO, prev_frames=12),
+    TimelineCase("user previous motion (5 frames < P), then I", {**_TWO, "modes": ["I"]}, prev_frames=5),
+    TimelineCase("partial: block 4's seed changed after every mode", _RESEEDED, previous="every mode: AMD, J, I, F"),
+    TimelineCase("partial: from block 3, same spec", _THREE_AMD, previous="three blocks, AMD seams", from_block=2),
+)  # fmt: skip
+
+
+def _toy_prev(frames: int) -> np.ndarray:
+    f, d = np.meshgrid(np.arange(frames), np.arange(TIMELINE_TOY_SHAPE.n_features), indexing="ij")
+    return np.round(0.5 * np.sin(0.4 * f + 0.7 * d), 3)
+
+
+def _toy_texts() -> dict[str, np.ndarray]:
+    """Every string the cases embed -> E values: v_e = round(sin(1.7 (k + 1) + 0.9 e), 3), k in sorted order."""
+    strings = sorted({t for case in TIMELINE_CASES for t in timeline.texts_needed(case.spec)})
+    e = np.arange(TIMELINE_TOY_TEXT_DIM)
+    return {t: np.round(np.sin(1.7 * (k + 1) + 0.9 * e), 3) for k, t in enumerate(strings)}
+
+
+def _timeline_doc() -> dict:
+    texts = _toy_texts()
+    results: dict[str, timeline.Timeline] = {}
+
+    def rounded(a: np.ndarray) -> list:
+        return np.round(a, TIMELINE_DECIMALS).ravel().tolist()
+
+    cases = []
+    for case in TIMELINE_CASES:
+        doc: dict = {
+            "name": case.name,
+            "spec": case.spec,
+            "sampling": dataclasses.asdict(case.sampling),
+            "texts_needed": timeline.texts_needed(case.spec),
+        }
+        prev = _toy_prev(case.prev_frames) if case.prev_frames else None
+        if prev is not None:
+            doc["prev"] = {"frames": len(prev), "values": prev.ravel().tolist()}
+        if case.previous is not None:
+            doc["previous"] = case.previous
+        if case.from_block is not None:
+            doc["from_block"] = case.from_block
+        try:
+            r = timeline.generate_timeline(
+                timeline_toy_denoiser, TIMELINE_TOY_SHAPE, case.sampling, case.spec, texts, prev=prev,
+                previous=results.get(case.previous) if case.previous else None, from_block=case.from_block,
+            )  # fmt: skip
+        except timeline.GenerationError as e:
+            doc["error"] = {"code": e.code, "message": str(e)}
+            cases.append(doc)
+            continue
+        results[case.name] = r
+        doc["expect"] = {
+            "units": [dataclasses.asdict(u) for u in r.units],
+            "reused": r.reused,
+            "segments": r.segments,
+            "frames": len(r.clip),
+            "raw": [rounded(x) for x in r.raw],
+            "clip": rounded(r.clip),
+        }
+        cases.append(doc)
+    return {
+        "contract": "model_export/amd/core/timeline.py",
+        "tolerance": TIMELINE_TOLERANCE,
+        "model": TIMELINE_TOY_MODEL,
+        "shape": dataclasses.asdict(TIMELINE_TOY_SHAPE),
+        "text_dim": TIMELINE_TOY_TEXT_DIM,
+        "constants": {
+            "fps": timeline.FPS,
+            "join_text": timeline.JOIN_TEXT,
+            "seam_half": timeline.SEAM_HALF,
+            "seam_weights": list(timeline.SEAM_WEIGHTS),
+            "f_segment_base": timeline.F_SEGMENT_BASE,
+            "min_block_frames": timeline.MIN_BLOCK_FRAMES,
+        },
+        "texts": {k: v.tolist() for k, v in texts.items()},
+        "cases": cases,
+    }
+
+
+# ----------------------------------------------------------------------------- the text encoder
+
+TEXT_ENCODER_TOLERANCE = 1e-3  # per embedding component; token ids exactly. Chosen, not yet measured in WASM.
+TEXT_ENCODER_DECIMALS = 7
+TEXT_ENCODER_REWRITE_ABOVE = 1e-6
+TEXT_PROMPTS = (
+    "a person walks forward",
+    "A PERSON WALKS FORWARD",
+    "A Person Walks Forward.",
+    "an elderly person walks and turns left",
+    "then waves with the right hand",
+    "someone raises a hand and waves goodbye gracefully, in a feminine manner",
+    "a person jumps!",
+    "a person jumps?!",
+    "walk, turn, walk; stop.",
+    "run -- then stop",
+    "it's a happy dance (with spins)",
+    "kick: left, right, left",
+    "100 steps at 2.5 m/s",
+    "\"quoted\" prompt with 'single' quotes",
+    "tabs\tand   multiple   spaces",
+    "  leading and trailing spaces  ",
+    "café naïve façade",
+    "Ångström Über straße",
+    "日本語のプロンプト",
+    "человек идёт вперёд",
+    "una persona camina y saluda",
+    "emoji 🙂🕺",
+    "e\u0301 combining accent",
+    "hyphen-ated well-known sub-steps",
+    "x",
+    "bow",
+    "a person walks forward " * 40,
+    "wave " * 200,
+    "#hashtag @mention http://example.com/path?q=1",
+    "C3PO and R2-D2 walk",
+)
+
+
+def _text_encoder_doc() -> dict:
+    from .text_encoder import MAX_TOKENS, MODEL_ID, TextEncoder
+
+    enc = TextEncoder()
+    cases = []
+    for prompt in TEXT_PROMPTS:
+        ids = enc._tokenizer.encode(prompt).ids  # the session's own tokenizer: no padding, truncation at 128
+        emb = enc.encode([prompt])[0]  # alone, as the studio embeds one prompt at a time
+        cases.append({"prompt": prompt, "ids": list(ids), "embedding": np.round(emb.astype(np.float64), 7).tolist()})
+    return {
+        "contract": "model_export/amd/text_encoder.py",
+        "model": MODEL_ID,
+        "model_sha256": enc.model_sha256(),
+        "max_tokens": MAX_TOKENS,
+        "tolerance": {"ids": 0, "embedding": TEXT_ENCODER_TOLERANCE},
+        "cases": cases,
+    }
+
+
+def _same_embeddings(old: dict, new: dict) -> bool:
+    """Whether a committed text_encoder.json says the same as a fresh one: ids equal, embeddings within 1e-6.
+
+    onnxruntime's int8 kernels are picked per CPU, so the last digits of an embedding may differ on another
+    machine; rewriting the file then would fail the test run's vector diff for no change of contract.
+    """
+    keys = ("contract", "model", "model_sha256", "max_tokens", "tolerance")
+    if any(old.get(k) != new.get(k) for k in keys) or len(old.get("cases", [])) != len(new["cases"]):
+        return False
+    for a, b in zip(old["cases"], new["cases"], strict=True):
+        if a.get("prompt") != b["prompt"] or a.get("ids") != b["ids"]:
+            return False
+        if np.abs(np.asarray(a.get("embedding"), dtype=np.float64) - b["embedding"]).max() > TEXT_ENCODER_REWRITE_ABOVE:
+            return False
+    return True
+
+
+def write_text_encoder_vectors(out: Path) -> Path:
+    path = out / "text_encoder.json"
+    doc = _text_encoder_doc()
+    if path.is_file():
+        try:
+            if _same_embeddings(json.loads(path.read_text()), doc):
+                return path
+        except (ValueError, TypeError):
+            pass  # unreadable: rewrite it
+    path.write_text(json.dumps(doc, separators=(",", ":"), ensure_ascii=False) + "\n")
+    return path
+
+
+# ----------------------------------------------------------------------------- the studio's per-seam readout
+
+SEAM_METRICS_TOLERANCE = 1e-9
+SEAM_METRICS_DECIMALS = 12
+SEAM_CLIP_HALF = 40  # frames kept either side of a real pair's seam
+
+
+def _seam_case(name: str, joints: np.ndarray, seams: list[int], gt_jerk: float) -> dict:
+    from .eval.metrics import foot_skate_ratio, jerk_curve, transition_jerk, transition_window
+
+    j = np.round(np.asarray(joints, dtype=np.float64), 6)
+
+    def r(v: float) -> float:
+        return round(float(v), SEAM_METRICS_DECIMALS)
+
+    readouts = []
+    for seam in seams:
+        a, b = transition_window(seam)
+        start, stop = max(a, 0), min(b, len(j))
+        curve = jerk_curve(j[start:stop])
+        readouts.append(
+            {
+                "frame": seam,
+                "window": [a, b],
+                "start": start,
+                "stop": stop,
+                "full_window": a >= 0 and b <= len(j),
+                "peak_jerk": r(curve.max(initial=0.0)),
+                "foot_skate": r(foot_skate_ratio(j[start:stop])) if stop - start >= 2 else 0.0,
+            }
+        )
+    doc = {
+        "name": name,
+        "frames": len(j),
+        "joints": j.ravel().tolist(),
+        "seams": seams,
+        "jerk_curve": [r(v) for v in jerk_curve(j)],
+        "foot_skate": r(foot_skate_ratio(j)),
+        "readouts": readouts,
+    }
+    try:
+        tj = transition_jerk([j], [seams], gt_jerk=gt_jerk)
+        doc["transition"] = {"peak_jerk": r(tj["peak_jerk"]), "auj": r(tj["auj"]), "n_transitions": tj["n_transitions"],
+                             "n_skipped": tj["n_skipped"]}  # fmt: skip
+    except ValueError:
+        doc["transition"] = None  # no window fits
+    return doc
+
+
+def _seam_metrics_doc(prepared: Path, index: dict, skeleton: Skeleton) -> dict:
+    from .eval.metrics import SKATE_JOINTS, TRANSITION_WINDOW
+
+    entry = index["compound_pairs"]
+    with np.load(prepared / "compound.npz") as m:
+        cjoints = m["joints"]  # only this member is read
+    gt_jerk = float(entry["gt_jerk_mean"])
+    cases = []
+    for p in [q for q in entry["pairs"] if q["split"] == "test"][:2]:
+        a = p["joint_range"][0] + p["prev_len"] - SEAM_CLIP_HALF
+        seg = cjoints[a : a + 2 * SEAM_CLIP_HALF]
+        cases.append(_seam_case(f"real compound test pair {p['a']} -> {p['b']}", seg, [SEAM_CLIP_HALF], gt_jerk))
+    # Three synthetic walks back to back (features concatenated: real seams, no blend), the last seam 20 frames
+    # from the end so its window is cut at the clip's end.
+    walks = [synthetic_turning_walk(skeleton, n, turn) for n, turn in ((41, 0.02), (41, -0.03), (21, 0.05))]
+    joined = features_to_joints(np.concatenate([joints_to_features(w) for w in walks]))
+    cases.append(_seam_case("synthetic walks, last window cut", joined, [40, 80], gt_jerk))
+    return {
+        "contract": "model_export/amd/eval/metrics.py (jerk_curve, transition_window, foot_skate_ratio, "
+        "transition_jerk): each seam's window clipped to the clip, peak of its jerk curve, foot skate over it",
+        "tolerance": SEAM_METRICS_TOLERANCE,
+        "window": TRANSITION_WINDOW,
+        "skate_joints": list(SKATE_JOINTS),
+        "fps": skeleton.fps,
+        "gt_jerk": gt_jerk,
+        "n_joints": 22,
+        "cases": cases,
+    }
+
+
 def write_contract_vectors(out: Path) -> list[Path]:
-    """The vectors made from fixed constants only (seeded noise, the sampling loop): no corpus needed."""
+    """The vectors made from fixed constants only (seeded noise, the sampling loop, the timeline): no corpus."""
     out.mkdir(parents=True, exist_ok=True)
     written = []
-    for name, doc in (("noise.json", _noise_doc()), ("sampler.json", _sampler_doc())):
+    docs = (("noise.json", _noise_doc()), ("sampler.json", _sampler_doc()), ("timeline.json", _timeline_doc()))
+    for name, doc in docs:
         path = out / name
         path.write_text(json.dumps(doc, separators=(",", ":")) + "\n")
         written.append(path)
@@ -203,7 +520,7 @@ def write_spec_vectors(out: Path) -> Path:
 
 
 def write_vectors(out: Path) -> list[Path]:
-    contract = write_contract_vectors(out)
+    contract = [*write_contract_vectors(out), write_text_encoder_vectors(out)]
     prepared = prepared_dir()
     if not (prepared / "report.json").is_file():
         raise FileNotFoundError(
@@ -221,5 +538,7 @@ def write_vectors(out: Path) -> list[Path]:
     f2j = out / "features_to_joints.json"
     doc = {"tolerance_m": FEATURES_TOLERANCE_M, "skeleton": skeleton.to_json(), "cases": cases}
     f2j.write_text(json.dumps(doc, separators=(",", ":")) + "\n")
+    seam = out / "seam_metrics.json"
+    seam.write_text(json.dumps(_seam_metrics_doc(prepared, index, skeleton), separators=(",", ":")) + "\n")
     contract.extend(write_bvh_import_vectors(out, skeleton))  # bvh_namings.json, bvh_import.json
-    return [*contract, skel_path, f2j]
+    return [*contract, skel_path, f2j, seam]

@@ -33,7 +33,7 @@ Because the noise is counter-based, a stream that is not drawn shifts nothing el
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from functools import lru_cache
 from typing import Literal
 
@@ -50,7 +50,7 @@ BETA_END = 0.02
 DEFAULT_STEPS = 10
 DEFAULT_ETA = 0.0
 DEFAULT_W = 2.5
-DEFAULT_VARIANT = "ddim"
+DEFAULT_VARIANT: Literal["ddim", "renoise"] = "ddim"
 
 Model = Callable[[np.ndarray, int], tuple[np.ndarray, np.ndarray]]
 Variant = Literal["ddim", "renoise"]
@@ -156,6 +156,75 @@ def sample(
 
     def draw(step: int) -> np.ndarray:
         return normals(seed, segment, step, n).astype(np.float64).reshape(shape)
+
+    keep: np.ndarray | None = None
+    known64: np.ndarray | None = None
+    x = draw(0)
+    if known is not None and mask is not None:
+        known64 = np.broadcast_to(np.asarray(known, dtype=np.float64), shape)
+        keep = np.broadcast_to(np.asarray(mask) != 0, shape)
+        x = np.where(keep, renoise(known64, timesteps[0], x, abar), x)
+
+    for i in range(1, steps + 1):
+        t = timesteps[i - 1]
+        t_prev = timesteps[i] if i < steps else -1
+        x0_uncond, x0_cond = model(x, t)
+        x0_pred = guided(np.asarray(x0_uncond, dtype=np.float64), np.asarray(x0_cond, dtype=np.float64), w)
+        if variant == "renoise":
+            x = renoise(x0_pred, t_prev, draw(2 * i - 1) if t_prev >= 0 else None, abar)
+        else:
+            x = ddim_step(x0_pred, t, t_prev, x, eta, draw(2 * i - 1) if eta > 0 and t_prev >= 0 else None, abar)
+        if keep is not None and known64 is not None:
+            x = np.where(keep, renoise(known64, t_prev, draw(2 * i) if t_prev >= 0 else None, abar), x)
+        if on_step is not None:
+            on_step(i, t, x0_pred, x)
+    return x
+
+
+BatchModel = Callable[[np.ndarray, int], tuple[np.ndarray, np.ndarray]]
+
+
+def sample_batch(
+    model: BatchModel,
+    shape: tuple[int, ...],
+    steps: int,
+    eta: float,
+    w: float,
+    seeds: Sequence[int],
+    segments: Sequence[int],
+    variant: Variant = "ddim",
+    known: np.ndarray | None = None,
+    mask: np.ndarray | None = None,
+    *,
+    T: int = NUM_TRAIN_TIMESTEPS,
+    on_step: OnStep | None = None,
+) -> np.ndarray:
+    """`sample` for B = shape[0] items at once, through one model call per step.
+
+    Item b draws its noise as `sample(..., seed=seeds[b], segment=segments[b])` draws it for shape[1:] (so its
+    draws are exactly that call's), and every other operation is elementwise, so item b of the result equals
+    `sample(model_b, shape[1:], ..., seeds[b], segments[b], variant, known[b], mask[b])` bit for bit whenever
+    item b of `model(x, t)` equals `model_b(x[b], t)`. `known` and `mask` are (B, ...) or None.
+    A shorter item padded on the trailing end of its first axis gets the same draws on its valid prefix,
+    because normals(..., n) is a prefix of normals(..., m > n) (amd.core.noise).
+    """
+    if variant not in ("ddim", "renoise"):
+        raise ValueError(f"variant must be 'ddim' or 'renoise', got {variant!r}")
+    if (known is None) != (mask is None):
+        raise ValueError("inpainting needs both known and mask")
+    shape = tuple(int(s) for s in shape)
+    if len(shape) < 1 or len(seeds) != shape[0] or len(segments) != shape[0]:
+        raise ValueError(f"shape {shape} needs one seed and one segment per item, got {len(seeds)}, {len(segments)}")
+    item_shape = shape[1:]
+    n = math.prod(item_shape)
+    abar = _default_alphas(T)
+    timesteps = [int(t) for t in set_timesteps(steps, T)]
+
+    def draw(step: int) -> np.ndarray:
+        out = np.empty(shape, dtype=np.float64)
+        for b, (seed, segment) in enumerate(zip(seeds, segments, strict=True)):
+            out[b] = normals(int(seed), int(segment), step, n).astype(np.float64).reshape(item_shape)
+        return out
 
     keep: np.ndarray | None = None
     known64: np.ndarray | None = None

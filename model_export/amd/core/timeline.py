@@ -1,0 +1,604 @@
+"""The timeline: a spec of prompt blocks and seam modes -> one continuous motion (ported to web/src/core/timeline.ts).
+
+Pure numpy, given a denoiser callable and the text embeddings; the Python reference that `amd generate`, the
+backend, the evaluator and the studio's browser generation all follow. Everything below is in the model's
+*normalised* feature space (x = (features - mean) / std, stats.json) until `to_features`.
+
+THE CONTRACT
+
+Inputs. spec = {"blocks": [{"prompt", "duration_s", "seed"}], "modes": [one of "AMD", "J", "I", "F" per seam]}
+(already validated against limits.json; `plan_units` re-checks what the algorithm relies on). The model shape:
+P = prev_frames, max_frames, frames_per_token, D = n_features (263). Sampling: steps, eta, w, variant
+(manifest.json "sampling"). texts: prompt string -> embedding (E floats, 384 for MiniLM), for every string of
+`texts_needed(spec)`. Optionally the user's previous motion for block 0 (normalised, (n, D), n >= 1).
+
+1. Frames. Block i has frames_i = round(duration_s * FPS) (FPS = 20; the 0.2 s step makes it a multiple of 4,
+   never a tie). Each must be a multiple of frames_per_token and >= MIN_BLOCK_FRAMES, else "invalid_spec".
+2. Units (`plan_units`). A J seam joins its two blocks into one generation: a unit is a maximal run of blocks
+   joined by J seams, blocks first..last. frames = the sum of its blocks' frames; if it exceeds max_frames the
+   timeline is refused with code "j_too_long" naming the blocks (1-based in the message). text = the prompt
+   for a single block, else the prompts joined by JOIN_TEXT (", then "). Noise key: seed = blocks[first].seed,
+   segment = first (the block index). mode = the mode of the seam before the unit (None for unit 0).
+3. Conditioning of unit u (`conditioning`). prev_motion is (P, D), prev_mask (P,), both right-aligned: the last
+   row is the frame just before the unit; with m < P frames available rows P-m..P-1 hold them, the rest are
+   zeros with mask 0.
+   - u = 0 without previous motion, or mode "I" / "F": prev_motion zeros, prev_mask zeros, text_prev zeros.
+   - u = 0 with the user's previous motion: its last min(n, P) frames, mask 1; text_prev = the embedding of
+     block 0's prompt (the model never saw previous motion without previous text; its nearest training case
+     is a take split in two, both halves captioned alike).
+   - mode "AMD": the last min(frames, P) frames of unit u-1's RAW segment (step 4), mask 1; text_prev = the
+     embedding of the prompt of block first-1 (the last block of unit u-1).
+   text_cur = the embedding of the unit's text; length = frames.
+4. Raw segments. raw_u = sampler.sample(model, (frames, D), steps, eta, w, seed, segment, variant) with the
+   unit's conditioning: one (frames, D) float64 array per unit. Units are sampled in order; only an AMD unit
+   depends on its predecessor (through its raw segment, never through the assembled clip).
+5. Assembly (`assemble`). clip = raw_0, then raw_1, ... concatenated; start_u = the clip frame where unit u
+   starts. Then, before anything else, if there is a user previous motion: clip[0:H] = seam_blend(prev, clip[0:H]).
+   Then the seams in order u = 1, 2, ... (each sees the result of the ones before it), s = start_u:
+   - "AMD": clip[s : s+H] = seam_blend(clip[s-2 : s], clip[s : s+H]). One-sided: nothing before s changes, so
+     the earlier blocks stay bit-identical.
+   - "I": clip[s-H : s+H] = seam_interpolate(clip[s-H-1], clip[s+H], 2H): the seam window (SEAM_WINDOW_FRAMES
+     = 2H frames, centred on the seam) replaced by the straight line between the frames either side of it.
+   - "F": hf = f_half_window(frames_{u-1}, frames_u) = (frames_{u-1} + frames_u + 10) // 20, i.e. a window of
+     2 hf ~ 10 % of the two units' duration, centred on the seam. La = min(frames_{u-1}, L), Lb = min(frames_u,
+     L) with L = f_context(max_frames) = (max_frames // 2) // frames_per_token * frames_per_token. One
+     inpainting pass: known = clip[s-La : s+Lb], mask = 1 on every frame except [La-hf, La+hf) (all D
+     features of a frame alike), sampler.sample(model, (La+Lb, D), ..., seed = blocks[b].seed, segment =
+     F_SEGMENT_BASE + (b - 1), known, mask) where b = unit u's first block (the seam's index is b - 1), with
+     prev_motion/prev_mask/text_prev zeros, text_cur = the embedding of prompt[b-1] + JOIN_TEXT + prompt[b],
+     length La+Lb. Then clip[s-hf : s+hf] = pass[La-hf : La+hf]: only the window changes.
+6. seam_blend(before, head) with H = SEAM_HALF = 5 frames (SEAM_WINDOW_S = 0.5 s centred on the seam: its new
+   half): e = 2 before[-1] - before[-2] (the previous motion continued one frame at its last velocity; e =
+   before[-1] when only one frame is given), d = e - head[0], head'[k] = head[k] + w_k d for k = 0..H-1 with
+   w_k = SEAM_WEIGHTS[k] = 0.5 (1 + cos(pi k / H)): w_0 = 1 (the seam frame continues the previous motion), and
+   the weight would reach 0 at k = H, the first untouched frame. All D features alike: every channel of the
+   layout is a root-frame quantity, and blending them together keeps the redundant ones (ric, rot6d,
+   local_vel) consistent. A conditioned AMD segment already starts where its predecessor ends, so d is small.
+7. seam_interpolate(a, b, n)[k] = (1 - s_k) a + s_k b with s_k = (k + 1) / (n + 1), k = 0..n-1.
+8. Segments: block i covers clip frames [sum of frames_j for j < i, + frames_i) (end exclusive), also inside
+   a J unit. The clip is T = sum frames_i frames.
+9. Features and joints (`to_features`): features = clip * std + mean (float64), joints =
+   amd.core.features.features_to_joints(features) on the whole clip at once.
+
+Partial regeneration (`reusable_units`). Given the earlier Timeline of the same model and sampling and a new
+spec, a unit's raw segment is reused when the unit (blocks first..last, frames, text, seed, segment, mode) is
+equal to the earlier one at the same index, every unit before it is reused too, its last block is before
+`from_block`, and the user previous motion is the same (the embeddings are the model's, so the same text is
+taken to have the same embedding). Everything else is sampled again, and the assembly
+(step 5) always runs over all raw segments, so the result equals a fresh generation of the new spec bit for bit.
+With an AMD seam before the first regenerated unit, every frame before that unit is unchanged; an I or F seam
+there also rewrites the last H (I) or hf (F) frames of the unit before it. A port keeps the raw segments with
+the clip (Timeline.raw) to regenerate from them.
+
+Batching. `generate_timelines` runs many timelines in lockstep: round r samples unit r of every timeline that
+has one (one `sample_batch`, one denoiser call per step), then the seams are assembled in rounds by seam index
+with every F pass of a round in one batch. Each timeline's result is the same as running it alone whenever the
+denoiser's item b does not depend on the other items (true of the ONNX callable, which runs item by item).
+Items of a batch are padded to the longest on the frame axis; the noise of the valid prefix is unchanged
+(sample_batch) and the denoiser masks frames past `length`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .sampler import DEFAULT_ETA, DEFAULT_STEPS, DEFAULT_VARIANT, DEFAULT_W, OnStep, Variant, sample_batch
+from .skeleton import FPS, N_FEATURES
+
+MODES = ("AMD", "J", "I", "F")
+JOIN_TEXT = ", then "
+SEAM_WINDOW_S = 0.5
+SEAM_WINDOW_FRAMES = round(SEAM_WINDOW_S * FPS)  # 10
+SEAM_HALF = SEAM_WINDOW_FRAMES // 2  # H = 5
+SEAM_WEIGHTS = tuple(0.5 * (1.0 + math.cos(math.pi * k / SEAM_HALF)) for k in range(SEAM_HALF))
+F_WINDOW_FRACTION = 0.1  # of the two units' duration; f_half_window rounds it in integers
+F_SEGMENT_BASE = 65536  # noise segment of F's pass at seam j: F_SEGMENT_BASE + j, above every block index
+MIN_BLOCK_FRAMES = 2 * SEAM_HALF + 2  # room for an I window and its two anchors; limits.json asks 40
+
+
+class GenerationError(ValueError):
+    """A timeline that cannot be generated; `code` is stable, the message says what to change."""
+
+    def __init__(self, code: str, message: str) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+@dataclass(frozen=True)
+class ModelShape:
+    """What the timeline needs of the denoiser (manifest.json "denoiser")."""
+
+    prev_frames: int
+    max_frames: int
+    frames_per_token: int = 4
+    n_features: int = N_FEATURES
+
+
+@dataclass(frozen=True)
+class Sampling:
+    steps: int = DEFAULT_STEPS
+    eta: float = DEFAULT_ETA
+    w: float = DEFAULT_W
+    variant: Variant = DEFAULT_VARIANT
+
+    @staticmethod
+    def from_manifest(manifest: Mapping[str, Any]) -> Sampling:
+        s = manifest.get("sampling") or {}
+        return Sampling(
+            int(s.get("steps", DEFAULT_STEPS)),
+            float(s.get("eta", DEFAULT_ETA)),
+            float(s.get("w", DEFAULT_W)),
+            s.get("variant", DEFAULT_VARIANT),
+        )
+
+
+@dataclass
+class Conditioning:
+    """The denoiser's inputs besides x_t and t, for a batch of B items (float64; music is left to the callable)."""
+
+    prev_motion: np.ndarray  # (B, P, D)
+    prev_mask: np.ndarray  # (B, P)
+    text_prev: np.ndarray  # (B, E)
+    text_cur: np.ndarray  # (B, E)
+    length: np.ndarray  # (B,) int64 frames; x_t rows >= length[b] are padding
+
+
+# denoise(x_t (B, F, D) float64, t, conditioning) -> (x0_uncond, x0_cond), each (B, F, D); rows past length[b]
+# may hold anything.
+BatchDenoiser = Callable[[np.ndarray, int, Conditioning], tuple[np.ndarray, np.ndarray]]
+# on_pass(info) after each sampler pass: {"kind": "unit" | "seam", "index": int, "blocks": [first, last] per
+# item, "timelines": [j per item], "seconds": float}
+OnPass = Callable[[dict], None]
+
+
+@dataclass(frozen=True)
+class Unit:
+    first: int
+    last: int
+    frames: int
+    text: str
+    seed: int
+    segment: int
+    mode: str | None
+
+
+@dataclass
+class Timeline:
+    spec: dict
+    units: list[Unit]
+    raw: list[np.ndarray]  # (frames, D) per unit: the sampler's outputs
+    clip: np.ndarray  # (T, D) the assembled clip
+    segments: list[dict]  # {"prompt", "start", "end"} per block, frames
+    prev: np.ndarray | None = None  # the user's previous motion (normalised), if any
+    shape: ModelShape | None = None
+    sampling: Sampling | None = None
+    reused: int = 0  # leading units taken from the earlier timeline
+    seconds: list[float] = field(default_factory=list)  # per sampler pass this timeline took part in
+
+
+# ----------------------------------------------------------------------------- plan
+
+
+def block_frames(duration_s: float) -> int:
+    return int(round(float(duration_s) * FPS))
+
+
+def plan_units(spec: Mapping[str, Any], shape: ModelShape) -> list[Unit]:
+    """The spec's units (step 2); raises GenerationError "invalid_spec" or "j_too_long"."""
+    blocks, modes = list(spec["blocks"]), list(spec["modes"])
+    if not blocks:
+        raise GenerationError("invalid_spec", "the timeline has no blocks: add a prompt")
+    if len(modes) != len(blocks) - 1:
+        raise GenerationError(
+            "invalid_spec", f"{len(blocks)} blocks need {len(blocks) - 1} seam modes, got {len(modes)}"
+        )
+    for j, m in enumerate(modes):
+        if m not in MODES:
+            raise GenerationError("invalid_spec", f"seam {j + 1} has mode {m!r}: use one of {', '.join(MODES)}")
+    frames = [block_frames(b["duration_s"]) for b in blocks]
+    for i, f in enumerate(frames):
+        if f % shape.frames_per_token or f < MIN_BLOCK_FRAMES or f > shape.max_frames:
+            raise GenerationError(
+                "invalid_spec",
+                f"block {i + 1} lasts {blocks[i]['duration_s']} s ({f} frames): the model takes "
+                f"{MIN_BLOCK_FRAMES}..{shape.max_frames} frames in steps of {shape.frames_per_token}",
+            )
+    units: list[Unit] = []
+    first = 0
+    for i in range(len(blocks)):
+        if i + 1 < len(blocks) and modes[i] == "J":
+            continue
+        total = sum(frames[first : i + 1])
+        if total > shape.max_frames:
+            raise GenerationError(
+                "j_too_long",
+                f"blocks {first + 1}-{i + 1} joined by J last {total / FPS:.1f} s ({total} frames), more than the "
+                f"model's {shape.max_frames / FPS:.1f} s ({shape.max_frames} frames): shorten them or use "
+                "another mode for one of their seams",
+            )
+        prompts = [blocks[k]["prompt"] for k in range(first, i + 1)]
+        units.append(
+            Unit(
+                first=first,
+                last=i,
+                frames=total,
+                text=JOIN_TEXT.join(prompts),
+                seed=int(blocks[first]["seed"]),
+                segment=first,
+                mode=None if first == 0 else modes[first - 1],
+            )
+        )
+        first = i + 1
+    return units
+
+
+def texts_needed(spec: Mapping[str, Any]) -> list[str]:
+    """Every string the timeline embeds: each prompt, each J unit's joined text, each F seam's joined text."""
+    blocks, modes = spec["blocks"], spec["modes"]
+    out = [b["prompt"] for b in blocks]
+    run: list[str] = []
+    for i, b in enumerate(blocks):
+        run.append(b["prompt"])
+        if i + 1 < len(blocks) and modes[i] == "J":
+            continue
+        if len(run) > 1:
+            out.append(JOIN_TEXT.join(run))
+        run = []
+    for j, m in enumerate(modes):
+        if m == "F":
+            out.append(blocks[j]["prompt"] + JOIN_TEXT + blocks[j + 1]["prompt"])
+    return list(dict.fromkeys(out))
+
+
+def segments_of(spec: Mapping[str, Any]) -> list[dict]:
+    out, start = [], 0
+    for b in spec["blocks"]:
+        f = block_frames(b["duration_s"])
+        out.append({"prompt": b["prompt"], "start": start, "end": start + f})
+        start += f
+    return out
+
+
+# ----------------------------------------------------------------------------- seams
+
+
+def seam_blend(before: np.ndarray, head: np.ndarray) -> np.ndarray:
+    """AMD's one-sided seam blend (step 6): the new segment's first SEAM_HALF frames eased onto the previous
+    motion's continuation; `before` is the last frames before the seam (>= 1), `head` the first SEAM_HALF after."""
+    before, head = np.asarray(before, dtype=np.float64), np.asarray(head, dtype=np.float64)
+    if len(head) != SEAM_HALF or len(before) < 1:
+        raise ValueError(f"seam_blend needs >= 1 frame before and {SEAM_HALF} after, got {len(before)}, {len(head)}")
+    e = 2.0 * before[-1] - before[-2] if len(before) >= 2 else before[-1]
+    d = e - head[0]
+    out = head.copy()
+    for k in range(SEAM_HALF):
+        out[k] = head[k] + SEAM_WEIGHTS[k] * d
+    return out
+
+
+def seam_interpolate(a: np.ndarray, b: np.ndarray, n: int = SEAM_WINDOW_FRAMES) -> np.ndarray:
+    """I's seam (step 7): n frames on the straight line from a to b, both ends excluded."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    out = np.empty((n, *a.shape))
+    for k in range(n):
+        s = (k + 1) / (n + 1)
+        out[k] = (1.0 - s) * a + s * b
+    return out
+
+
+def f_half_window(frames_a: int, frames_b: int) -> int:
+    """hf of F's window (2 hf frames centred on the seam ~ F_WINDOW_FRACTION of the two units), integers only."""
+    return max(1, (frames_a + frames_b + 10) // 20)
+
+
+def f_context(shape: ModelShape) -> int:
+    """L: the most frames of each side an F pass sees (two sides fit the denoiser)."""
+    k = shape.frames_per_token
+    return (shape.max_frames // 2) // k * k
+
+
+# ----------------------------------------------------------------------------- sampling
+
+
+def _right_aligned(frames: np.ndarray | None, p: int, d: int) -> tuple[np.ndarray, np.ndarray]:
+    motion, mask = np.zeros((p, d)), np.zeros(p)
+    if frames is not None and len(frames) and p:
+        m = min(len(frames), p)
+        motion[p - m :] = frames[len(frames) - m :]
+        mask[p - m :] = 1.0
+    return motion, mask
+
+
+def _embedding(texts: Mapping[str, np.ndarray], text: str) -> np.ndarray:
+    if text not in texts:
+        raise KeyError(f"no embedding for {text!r}: embed every string of texts_needed(spec)")
+    return np.asarray(texts[text], dtype=np.float64)
+
+
+def conditioning(
+    spec: Mapping[str, Any],
+    units: Sequence[Unit],
+    u: int,
+    raw_before: np.ndarray | None,
+    prev: np.ndarray | None,
+    texts: Mapping[str, np.ndarray],
+    shape: ModelShape,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(prev_motion (P, D), prev_mask (P,), text_prev (E,), text_cur (E,)) of unit u (step 3)."""
+    unit, blocks = units[u], spec["blocks"]
+    text_cur = _embedding(texts, unit.text)
+    source: np.ndarray | None = None
+    text_prev = np.zeros_like(text_cur)
+    if u == 0 and prev is not None:
+        source, text_prev = prev, _embedding(texts, blocks[0]["prompt"])
+    elif unit.mode == "AMD":
+        if raw_before is None:
+            raise ValueError(f"unit {u} (AMD) needs the raw segment of unit {u - 1}")
+        source, text_prev = raw_before, _embedding(texts, blocks[unit.first - 1]["prompt"])
+    motion, mask = _right_aligned(source, shape.prev_frames, shape.n_features)
+    return motion, mask, text_prev, text_cur
+
+
+@dataclass
+class _Pass:
+    """One item of a batched sampler pass."""
+
+    frames: int
+    seed: int
+    segment: int
+    prev_motion: np.ndarray
+    prev_mask: np.ndarray
+    text_prev: np.ndarray
+    text_cur: np.ndarray
+    known: np.ndarray | None = None  # (frames, D)
+    keep: np.ndarray | None = None  # (frames,) 1 = known frame
+
+
+def _run_passes(
+    denoise: BatchDenoiser, items: list[_Pass], shape: ModelShape, sampling: Sampling, on_step: OnStep | None
+) -> list[np.ndarray]:
+    """All items through one sample_batch (padded to the longest); returns each item's (frames, D)."""
+    b, f, d = len(items), max(it.frames for it in items), shape.n_features
+    cond = Conditioning(
+        prev_motion=np.stack([it.prev_motion for it in items]),
+        prev_mask=np.stack([it.prev_mask for it in items]),
+        text_prev=np.stack([it.text_prev for it in items]),
+        text_cur=np.stack([it.text_cur for it in items]),
+        length=np.array([it.frames for it in items], dtype=np.int64),
+    )
+    known = mask = None
+    if any(it.known is not None for it in items):
+        known, mask = np.zeros((b, f, d)), np.zeros((b, f, d))
+        for i, it in enumerate(items):
+            if it.known is not None and it.keep is not None:
+                known[i, : it.frames] = it.known
+                mask[i, : it.frames] = it.keep[:, None]
+    out = sample_batch(
+        lambda x, t: denoise(x, t, cond),
+        (b, f, d),
+        sampling.steps,
+        sampling.eta,
+        sampling.w,
+        [it.seed for it in items],
+        [it.segment for it in items],
+        sampling.variant,
+        known,
+        mask,
+        on_step=on_step,
+    )
+    return [out[i, : it.frames].copy() for i, it in enumerate(items)]
+
+
+# ----------------------------------------------------------------------------- reuse, assembly
+
+
+def reusable_units(
+    previous: Timeline | None, units: Sequence[Unit], prev: np.ndarray | None, from_block: int | None = None
+) -> int:
+    """How many leading units' raw segments of `previous` the new plan reuses (see the contract); from_block
+    None = no block is forced to regenerate."""
+    if from_block is None:
+        from_block = units[-1].last + 1 if units else 0
+    if previous is None:
+        return 0
+    if (previous.prev is None) != (prev is None) or (
+        prev is not None and previous.prev is not None and not np.array_equal(previous.prev, prev)
+    ):
+        return 0
+    n = 0
+    while n < min(len(units), len(previous.units)) and units[n] == previous.units[n] and units[n].last < from_block:
+        n += 1
+    return n
+
+
+def assemble_start(raw: Sequence[np.ndarray], prev: np.ndarray | None) -> np.ndarray:
+    """Step 5 up to the seams: the raw segments concatenated, block 0's head blended onto the user's motion."""
+    clip = np.concatenate([np.asarray(r, dtype=np.float64) for r in raw])
+    if prev is not None:
+        clip[:SEAM_HALF] = seam_blend(prev[-2:], clip[:SEAM_HALF])
+    return clip
+
+
+def unit_starts(units: Sequence[Unit]) -> list[int]:
+    return [int(v) for v in np.cumsum([0] + [u.frames for u in units])[:-1]]
+
+
+def f_pass_item(
+    spec: Mapping[str, Any], units: Sequence[Unit], u: int, clip: np.ndarray, texts: Mapping[str, np.ndarray],
+    shape: ModelShape,
+) -> tuple[_Pass, int, int]:  # fmt: skip
+    """F's inpainting pass at the seam before unit u (step 5, "F"); returns (item, La, hf)."""
+    s = unit_starts(units)[u]
+    fa, fb = units[u - 1].frames, units[u].frames
+    hf, ctx = f_half_window(fa, fb), f_context(shape)
+    la, lb = min(fa, ctx), min(fb, ctx)
+    keep = np.ones(la + lb)
+    keep[la - hf : la + hf] = 0.0
+    b, blocks = units[u].first, spec["blocks"]
+    text_cur = _embedding(texts, blocks[b - 1]["prompt"] + JOIN_TEXT + blocks[b]["prompt"])
+    motion, mask = _right_aligned(None, shape.prev_frames, shape.n_features)
+    item = _Pass(la + lb, int(blocks[b]["seed"]), F_SEGMENT_BASE + b - 1, motion, mask, np.zeros_like(text_cur),
+                 text_cur, known=clip[s - la : s + lb].copy(), keep=keep)  # fmt: skip
+    return item, la, hf
+
+
+def apply_seam(clip: np.ndarray, units: Sequence[Unit], u: int) -> None:
+    """The AMD or I seam before unit u, in place (step 5); F goes through f_pass_item and a sampler pass."""
+    s, h = unit_starts(units)[u], SEAM_HALF
+    mode = units[u].mode
+    if mode == "AMD":
+        clip[s : s + h] = seam_blend(clip[s - 2 : s], clip[s : s + h])
+    elif mode == "I":
+        clip[s - h : s + h] = seam_interpolate(clip[s - h - 1], clip[s + h], 2 * h)
+    else:
+        raise ValueError(f"apply_seam handles AMD and I, not {mode!r}")
+
+
+# ----------------------------------------------------------------------------- the whole thing
+
+
+def generate_timelines(
+    denoise: BatchDenoiser,
+    shape: ModelShape,
+    sampling: Sampling,
+    specs: Sequence[Mapping[str, Any]],
+    texts: Mapping[str, np.ndarray],
+    *,
+    prevs: Sequence[np.ndarray | None] | None = None,
+    previous: Sequence[Timeline | None] | None = None,
+    from_blocks: Sequence[int | None] | None = None,
+    on_pass: OnPass | None = None,
+    on_step: OnStep | None = None,
+    clock: Callable[[], float] | None = None,
+) -> list[Timeline]:
+    """Generate every spec's timeline by the contract, batched across timelines (see "Batching").
+
+    prevs[j]: timeline j's user previous motion (normalised, (n, D)) or None. previous[j] / from_blocks[j]:
+    partial regeneration (default: none / no block forced). Raises GenerationError for a spec the model cannot take (all
+    specs are planned before anything is sampled).
+    """
+    import time
+
+    clock = clock or time.perf_counter
+    n = len(specs)
+    prevs = list(prevs) if prevs is not None else [None] * n
+    previous = list(previous) if previous is not None else [None] * n
+    from_blocks = list(from_blocks) if from_blocks is not None else [None] * n
+    if not (len(prevs) == len(previous) == len(from_blocks) == n):
+        raise ValueError("prevs, previous and from_blocks need one entry per spec")
+    plans = [plan_units(s, shape) for s in specs]
+    prev_arrays = [None if p is None else np.asarray(p, dtype=np.float64) for p in prevs]
+    for p in prev_arrays:
+        if p is not None and (p.ndim != 2 or p.shape[1] != shape.n_features or len(p) < 1):
+            raise GenerationError("invalid_prev_motion", f"previous motion must be (frames >= 1, {shape.n_features})")
+        if p is not None and not np.isfinite(p).all():
+            raise GenerationError("invalid_prev_motion", "previous motion holds NaN or Inf: import another file")
+    raws: list[list[np.ndarray | None]] = [[None] * len(p) for p in plans]
+    reused = []
+    for j in range(n):
+        k = reusable_units(previous[j], plans[j], prev_arrays[j], from_blocks[j])
+        old = previous[j]
+        if k and old is not None:
+            if old.shape != shape or old.sampling != sampling:
+                k = 0
+            else:
+                raws[j][:k] = [r.copy() for r in old.raw[:k]]
+        reused.append(k)
+    seconds: list[list[float]] = [[] for _ in range(n)]
+
+    for u in range(max(len(p) for p in plans)):
+        todo = [j for j in range(n) if u < len(plans[j]) and raws[j][u] is None]
+        if not todo:
+            continue
+        items = []
+        for j in todo:
+            before = raws[j][u - 1] if u > 0 else None
+            motion, mask, tp, tc = conditioning(specs[j], plans[j], u, before, prev_arrays[j], texts, shape)
+            unit = plans[j][u]
+            items.append(_Pass(unit.frames, unit.seed, unit.segment, motion, mask, tp, tc))
+        t0 = clock()
+        outs = _run_passes(denoise, items, shape, sampling, on_step)
+        dt = clock() - t0
+        for j, out in zip(todo, outs, strict=True):
+            raws[j][u] = out
+            seconds[j].append(dt)
+        if on_pass is not None:
+            blocks = [[plans[j][u].first, plans[j][u].last] for j in todo]
+            on_pass({"kind": "unit", "index": u, "blocks": blocks, "timelines": todo, "seconds": dt})
+
+    done_raws = [[r for r in rs if r is not None] for rs in raws]
+    clips = [assemble_start(done_raws[j], prev_arrays[j]) for j in range(n)]
+    for u in range(1, max(len(p) for p in plans)):
+        f_todo = []
+        for j in range(n):
+            if u < len(plans[j]):
+                if plans[j][u].mode == "F":
+                    f_todo.append(j)
+                else:
+                    apply_seam(clips[j], plans[j], u)
+        if not f_todo:
+            continue
+        made = [f_pass_item(specs[j], plans[j], u, clips[j], texts, shape) for j in f_todo]
+        t0 = clock()
+        outs = _run_passes(denoise, [m[0] for m in made], shape, sampling, on_step)
+        dt = clock() - t0
+        for j, (_, la, hf), out in zip(f_todo, made, outs, strict=True):
+            s = unit_starts(plans[j])[u]
+            clips[j][s - hf : s + hf] = out[la - hf : la + hf]
+            seconds[j].append(dt)
+        if on_pass is not None:
+            blocks = [[plans[j][u].first - 1, plans[j][u].first] for j in f_todo]
+            on_pass({"kind": "seam", "index": u, "blocks": blocks, "timelines": f_todo, "seconds": dt})
+
+    return [
+        Timeline(
+            spec={"blocks": [dict(b) for b in specs[j]["blocks"]], "modes": list(specs[j]["modes"])},
+            units=plans[j],
+            raw=done_raws[j],
+            clip=clips[j],
+            segments=segments_of(specs[j]),
+            prev=prev_arrays[j],
+            shape=shape,
+            sampling=sampling,
+            reused=reused[j],
+            seconds=seconds[j],
+        )
+        for j in range(n)
+    ]
+
+
+def generate_timeline(
+    denoise: BatchDenoiser,
+    shape: ModelShape,
+    sampling: Sampling,
+    spec: Mapping[str, Any],
+    texts: Mapping[str, np.ndarray],
+    *,
+    prev: np.ndarray | None = None,
+    previous: Timeline | None = None,
+    from_block: int | None = None,
+    on_pass: OnPass | None = None,
+    on_step: OnStep | None = None,
+) -> Timeline:
+    """One timeline (generate_timelines with one spec)."""
+    return generate_timelines(
+        denoise, shape, sampling, [spec], texts, prevs=[prev], previous=[previous], from_blocks=[from_block],
+        on_pass=on_pass, on_step=on_step,
+    )[0]  # fmt: skip
+
+
+def to_features(clip: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarray:
+    """Step 9: normalised clip -> 263-d features (float64)."""
+    return np.asarray(clip, dtype=np.float64) * np.asarray(std, dtype=np.float64) + np.asarray(mean, dtype=np.float64)
+
+
+def normalise(features: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarray:
+    """The inverse of to_features, for a user's previous motion (un-normalised features, e.g. an imported BVH)."""
+    return (np.asarray(features, dtype=np.float64) - np.asarray(mean, dtype=np.float64)) / np.asarray(
+        std, dtype=np.float64
+    )
