@@ -1,15 +1,13 @@
-import { execFileSync } from 'node:child_process';
-import { existsSync, readFileSync } from 'node:fs';
-import { fileURLToPath } from 'node:url';
+import { readFileSync } from 'node:fs';
 import { describe, expect, it } from 'vitest';
 import { JOINT_NAMES, N_FEATURES, N_JOINTS, parseSkeleton } from '../core/skeleton';
+import { BANDAI_WALK, CGSPEED_05_03, CGSPEED_TO_MIXAMO, corpusMember, renameJoints } from './corpus.fixture';
 import { BvhImportError, importBvh, importBvh64, parseBvh } from './bvhImport';
 import { REST_DIRECTIONS } from './jointsToFeatures';
 import { FIXED_SCALES, NAMING_ORDER, NAMINGS, SIGNATURES, cgspeedFps, detectNaming } from './retarget';
 
 // Written by the Python reference (model_export/amd/io_vectors.py through `amd vectors`); never edited.
 const VECTORS = new URL('../../../testdata/bvh_import.json', import.meta.url);
-const DATA = fileURLToPath(new URL('../../../../shared/data/', import.meta.url));
 
 interface VectorCase {
   name: string;
@@ -36,43 +34,6 @@ function maxAbsDiff(got: ArrayLike<number>, want: number[]): number {
   let worst = 0;
   for (let i = 0; i < want.length; i++) worst = Math.max(worst, Math.abs(got[i] - want[i]));
   return worst;
-}
-
-/** One member of a corpus archive, streamed by tar (the archives are never unpacked). */
-const members = new Map<string, string>();
-export function corpusMember(archive: string, member: string): string {
-  const cached = members.get(member);
-  if (cached !== undefined) return cached;
-  const path = `${DATA}${archive}`;
-  if (!existsSync(path))
-    throw new Error(`corpus archive ${path} not present (../shared/data beside the repo)`);
-  const text = execFileSync('tar', ['-xJOf', path, member], {
-    encoding: 'utf8',
-    maxBuffer: 64 * 1024 * 1024,
-  });
-  members.set(member, text);
-  return text;
-}
-
-export const BANDAI_WALK = [
-  'bandai-namco/dataset-1.tar.xz',
-  'Bandai-Namco-Research-Motiondataset-1/data/dataset-1_walk_normal_001.bvh',
-] as const;
-export const CGSPEED_05_03 = ['cmu-dance/cgspeed-bvh.tar.xz', 'cgspeed-bvh/05_03.bvh'] as const;
-
-// The same renaming as io_vectors.py's CGSPEED_TO_MIXAMO (Mixamo has Spine, Spine1, Spine2, one Neck).
-const CGSPEED_TO_MIXAMO: Record<string, string> = {
-  LHipJoint: 'LeftHipJoint',
-  RHipJoint: 'RightHipJoint',
-  LowerBack: 'Waist',
-  Neck: 'Spine2',
-  Neck1: 'Neck',
-};
-export function renameJoints(text: string, names: Record<string, string>, prefix = ''): string {
-  return text.replace(
-    /^(\s*(?:ROOT|JOINT)\s+)(\S+)/gm,
-    (_m, head: string, name: string) => `${head}${prefix}${names[name] ?? name}`,
-  );
 }
 
 const CMU_UNIT_M = FIXED_SCALES['cgspeed'];
