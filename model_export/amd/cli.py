@@ -61,6 +61,38 @@ def _export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _generate(args: argparse.Namespace) -> int:
+    from .generate import generate_command
+
+    return generate_command(args)
+
+
+def _train_evaluator(args: argparse.Namespace) -> int:
+    from .eval.train_evaluator import EVAL_ROOT, load_evaluator_config, resolve_data_dir, train_evaluator
+
+    overrides = {"data_dir": args.data_dir} if args.data_dir else {}
+    cfg = load_evaluator_config(args.config, **overrides)
+    out = Path(args.out) if args.out else None
+    if out is None:
+        from .eval.data import load_eval_data
+
+        out = EVAL_ROOT / "evaluator" / cfg.run_key(load_eval_data(resolve_data_dir(cfg)).key)
+    train_evaluator(cfg, out)
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from .eval.evaluate import main_evaluate
+
+    return main_evaluate(args)
+
+
+def _bench_sampler(args: argparse.Namespace) -> int:
+    from .eval.bench_sampler import main_bench_sampler
+
+    return main_bench_sampler(args)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="amd", description="AMD Studio: mocap -> features -> model -> studio")
     sub = p.add_subparsers(dest="command", required=True)
@@ -88,6 +120,52 @@ def main(argv: list[str] | None = None) -> int:
     se.add_argument("--checkpoint", default=None, help="training out folder (default .cache/train/shipped)")
     se.add_argument("--out", default=None, help="models root (default models/)")
     se.set_defaults(func=_export)
+
+    sg = sub.add_parser("generate", help="generate a clip from prompts with the exported ONNX model (no torch)")
+    sg.add_argument("--prompt", action="append", required=True, help="a block's prompt; repeat for more blocks")
+    sg.add_argument("--seconds", action="append", type=float, help="a block's duration (default: the duration net)")
+    sg.add_argument("--mode", action="append", help="seam mode amd|J|I|F: once for every seam, or once per seam")
+    sg.add_argument("--seed", type=int, default=0, help="every block's seed (default 0)")
+    sg.add_argument("--model", default=None, help="model directory (default models/<current.json version>)")
+    sg.add_argument("--threads", type=int, default=1, help="onnxruntime threads (default 1)")
+    sg.add_argument("--out", required=True, help="clip JSON to write (replaced only when generation succeeds)")
+    sg.set_defaults(func=_generate)
+
+    sx = sub.add_parser("train-evaluator", help="train the evaluator (real TRAIN split, early-stopped on VAL), frozen")
+    sx.add_argument("--config", default=None, help="evaluator config .json (default amd/eval/evaluator.json)")
+    sx.add_argument("--data-dir", default=None, help="prepared folder (default: the current prepared data)")
+    sx.add_argument("--out", default=None, help="folder (default .cache/eval/evaluator/<run key>/)")
+    sx.set_defaults(func=_train_evaluator)
+
+    sq = sub.add_parser("evaluate", help="the paper's Table 1 on the test split -> results/metrics.json, metrics.md")
+    sq.add_argument("--model", default=None, help="model folder or models root (default models/, current.json)")
+    sq.add_argument("--out", default=None, help="results folder (default results/)")
+    sq.add_argument("--repeats", type=int, default=20, help="repeats of every metric (default 20)")
+    sq.add_argument("--mm-repeats", type=int, default=5, help="repeats of multimodality (default 5)")
+    sq.add_argument("--single-items", type=int, default=128, help="test windows per repeat (default 128)")
+    sq.add_argument("--compound-items", type=int, default=48, help="test compound pairs per repeat (default 48)")
+    sq.add_argument("--mm-prompts", type=int, default=10, help="single prompts for multimodality (default 10)")
+    sq.add_argument("--mm-compound-prompts", type=int, default=6, help="compound pairs for multimodality (default 6)")
+    sq.add_argument("--seed", type=int, default=0, help="draws of items, captions and noise seeds (default 0)")
+    sq.add_argument("--backend", choices=("auto", "ort", "torch"), default="auto", help="denoiser (default auto)")
+    sq.add_argument("--threads", type=int, default=2, help="threads / sessions (default 2)")
+    sq.add_argument("--checkpoint", default=None, help="training folder of the model, for --backend torch")
+    sq.add_argument("--evaluator-config", default=None, help="evaluator config .json (default amd/eval/evaluator.json)")
+    sq.add_argument("--data-dir", default=None, help="prepared folder (default: the current prepared data)")
+    sq.set_defaults(func=_evaluate)
+
+    sb = sub.add_parser("bench-sampler", help="steps x guidance w against quality and time -> results/sampler_table.md")
+    sb.add_argument("--model", default=None, help="model folder or models root (default models/, current.json)")
+    sb.add_argument("--out", default=None, help="results folder (default results/)")
+    sb.add_argument("--steps", default="5,10,20,50", help="comma-separated step counts (default 5,10,20,50)")
+    sb.add_argument("--w", default="1.5,2.5,4", help="comma-separated guidance weights (default 1.5,2.5,4)")
+    sb.add_argument("--items", type=int, default=128, help="test windows of the fixed subset (default 128)")
+    sb.add_argument("--backend", choices=("auto", "ort", "torch"), default="auto", help="denoiser for quality")
+    sb.add_argument("--threads", type=int, default=2, help="threads / sessions for the quality runs (default 2)")
+    sb.add_argument("--checkpoint", default=None, help="training folder of the model, for --backend torch")
+    sb.add_argument("--evaluator-config", default=None, help="evaluator config .json")
+    sb.add_argument("--data-dir", default=None, help="prepared folder (default: the current prepared data)")
+    sb.set_defaults(func=_bench_sampler)
 
     sv = sub.add_parser("vectors", help="write the cross-language golden vectors")
     sv.add_argument("--out", default="testdata", help="folder (default testdata)")
