@@ -55,6 +55,11 @@ export interface GenTiming {
 export interface GeneratedClip extends Clip {
   spec: TimelineSpec;
   timing: GenTiming;
+  /**
+   * The worker's handle on this result's raw segments, for partial regeneration (pass the clip as
+   * `previous`); absent for server results. Reuse only saves time: a regeneration equals a fresh one.
+   */
+  reuseId?: number;
 }
 
 /** Sampling defaults of the model (manifest.json's "sampling"). */
@@ -94,8 +99,10 @@ export interface DurationSuggestion {
 
 /** Sampling progress of one segment (one progress bar per block). */
 export interface GenProgress {
-  /** The block being sampled (for a J join, its first block). */
+  /** The block being sampled (for a J join, its first block; for an F seam pass, the block after the seam). */
   block: number;
+  /** 'unit': the block's own sampling; 'seam': the inpainting pass of an F seam before it. */
+  kind: 'unit' | 'seam';
   step: number;
   steps: number;
 }
