@@ -198,8 +198,8 @@ def reference_figures(prepared: Path) -> dict[str, Any]:
 def write_current(out_root: Path, version: str) -> Path:
     """out_root/current.json = {"version": version}, written atomically (temp file + rename)."""
     path = out_root / "current.json"
-    fd, tmp = tempfile.mkstemp(prefix=".current-", dir=out_root)
-    with os.fdopen(fd, "w") as f:
+    tmp = out_root / f".current-{os.getpid()}-{version}.tmp"
+    with open(tmp, "w") as f:  # the umask's permissions (mkstemp's would be 0600)
         f.write(json.dumps({"version": version}) + "\n")
     os.replace(tmp, path)
     return path
