@@ -101,8 +101,8 @@ export interface DurationSuggestion {
 export interface GenProgress {
   /** The block being sampled (for a J join, its first block; for an F seam pass, the block after the seam). */
   block: number;
-  /** 'unit': the block's own sampling; 'seam': the inpainting pass of an F seam before it. */
-  kind: 'unit' | 'seam';
+  /** 'unit' (or absent): the block's own sampling; 'seam': the inpainting pass of an F seam before it. */
+  kind?: 'unit' | 'seam';
   step: number;
   steps: number;
 }
