@@ -31,17 +31,20 @@ P = prev_frames, max_frames, frames_per_token, D = n_features (263). Sampling: s
    text_cur = the embedding of the unit's text; length = frames.
 4. Raw segments. raw_u = sampler.sample(model, (frames, D), steps, eta, w, seed, segment, variant) with the
    unit's conditioning: one (frames, D) float64 array per unit. Units are sampled in order; only an AMD unit
-   depends on its predecessor (through its raw segment, never through the assembled clip).
-5. Assembly (`assemble`). clip = raw_0, then raw_1, ... concatenated; start_u = the clip frame where unit u
-   starts. Then, before anything else, if there is a user previous motion: clip[0:H] = seam_blend(prev, clip[0:H]).
-   Then the seams in order u = 1, 2, ... (each sees the result of the ones before it), s = start_u:
+   depends on its predecessor (through its raw segment, never through the assembled clip). The model is the
+   exported step (amd.generate.ort_denoiser): inputs cast to float32, t as int64, music and music_mask zeros
+   (no music yet), outputs (x0_uncond, x0_cond) widened back to float64 by the sampler.
+5. Assembly (`assemble_start`, `apply_seam`, `f_pass_item`). clip = raw_0, then raw_1, ... concatenated;
+   start_u = the clip frame where unit u starts. Then, before anything else, if there is a user previous
+   motion: clip[0:H] = seam_blend(prev, clip[0:H]). Then the seams in order u = 1, 2, ... (each sees the result
+   of the ones before it), s = start_u:
    - "AMD": clip[s : s+H] = seam_blend(clip[s-2 : s], clip[s : s+H]). One-sided: nothing before s changes, so
      the earlier blocks stay bit-identical.
    - "I": clip[s-H : s+H] = seam_interpolate(clip[s-H-1], clip[s+H], 2H): the seam window (SEAM_WINDOW_FRAMES
      = 2H frames, centred on the seam) replaced by the straight line between the frames either side of it.
    - "F": hf = f_half_window(frames_{u-1}, frames_u) = (frames_{u-1} + frames_u + 10) // 20, i.e. a window of
      2 hf ~ 10 % of the two units' duration, centred on the seam. La = min(frames_{u-1}, L), Lb = min(frames_u,
-     L) with L = f_context(max_frames) = (max_frames // 2) // frames_per_token * frames_per_token. One
+     L) with L = f_context(shape) = (max_frames // 2) // frames_per_token * frames_per_token. One
      inpainting pass: known = clip[s-La : s+Lb], mask = 1 on every frame except [La-hf, La+hf) (all D
      features of a frame alike), sampler.sample(model, (La+Lb, D), ..., seed = blocks[b].seed, segment =
      F_SEGMENT_BASE + (b - 1), known, mask) where b = unit u's first block (the seam's index is b - 1), with
@@ -63,12 +66,12 @@ P = prev_frames, max_frames, frames_per_token, D = n_features (263). Sampling: s
 Partial regeneration (`reusable_units`). Given the earlier Timeline of the same model and sampling and a new
 spec, a unit's raw segment is reused when the unit (blocks first..last, frames, text, seed, segment, mode) is
 equal to the earlier one at the same index, every unit before it is reused too, its last block is before
-`from_block`, and the user previous motion is the same (the embeddings are the model's, so the same text is
-taken to have the same embedding). Everything else is sampled again, and the assembly
-(step 5) always runs over all raw segments, so the result equals a fresh generation of the new spec bit for bit.
-With an AMD seam before the first regenerated unit, every frame before that unit is unchanged; an I or F seam
-there also rewrites the last H (I) or hf (F) frames of the unit before it. A port keeps the raw segments with
-the clip (Timeline.raw) to regenerate from them.
+`from_block` (None: no block is forced), and the user previous motion is the same (the embeddings are the
+model's, so the same text is taken to have the same embedding). Everything else is sampled again, and the
+assembly (step 5) always runs over all raw segments, so the result equals a fresh generation of the new spec
+bit for bit. With an AMD seam before the first regenerated unit, every frame before that unit is unchanged; an
+I or F seam there also rewrites the last H (I) or hf (F) frames of the unit before it. A port keeps the raw
+segments with the clip (Timeline.raw) to regenerate from them.
 
 Batching. `generate_timelines` runs many timelines in lockstep: round r samples unit r of every timeline that
 has one (one `sample_batch`, one denoiser call per step), then the seams are assembled in rounds by seam index
