@@ -115,6 +115,7 @@ export class GenerationSession {
   /** Loads the model (again, after a failure); resolves to null when it failed (the snapshot says why). */
   load(): Promise<ModelInfo | null> {
     if (this.loading !== null) return this.loading;
+    if (this.snapshot.model.state === 'ready') return Promise.resolve(this.snapshot.model.info);
     this.set({ model: { state: 'loading', progress: null } });
     this.loading = this.generator
       .load((progress) => this.set({ model: { state: 'loading', progress } }))

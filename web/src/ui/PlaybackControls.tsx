@@ -1,13 +1,18 @@
 import { useSyncExternalStore } from 'react';
-import type { Playhead } from '../timeline/playhead';
+import { SPEED_MAX, SPEED_MIN, type Playhead } from '../timeline/playhead';
 
 interface Props {
   playhead: Playhead;
 }
 
-/** Play/Pause, a frame-accurate scrub bar and the frame/time readout. */
+const SPEEDS = [SPEED_MIN, 0.5, 1, 1.5, SPEED_MAX];
+
+/** Play/Pause, a frame-accurate scrub bar, loop, speed and the frame/time readout. */
 export function PlaybackControls({ playhead }: Props) {
-  const { frame, nFrames, fps, playing } = useSyncExternalStore(playhead.subscribe, playhead.getSnapshot);
+  const { frame, nFrames, fps, playing, speed, loop } = useSyncExternalStore(
+    playhead.subscribe,
+    playhead.getSnapshot,
+  );
   const last = Math.max(nFrames - 1, 0);
   const seconds = (frame / fps).toFixed(2);
   const total = (last / fps).toFixed(2);
@@ -33,9 +38,25 @@ export function PlaybackControls({ playhead }: Props) {
           }}
         />
       </div>
-      <output className="readout" htmlFor="scrub" data-testid="readout">
-        Frame {frame} / {last} · {seconds} s / {total} s
-      </output>
+      <div className="transport-row">
+        <label className="check">
+          <input type="checkbox" checked={loop} onChange={(e) => playhead.setLoop(e.currentTarget.checked)} />{' '}
+          Loop
+        </label>
+        <label className="inline">
+          Speed{' '}
+          <select value={speed} onChange={(e) => playhead.setSpeed(Number(e.currentTarget.value))}>
+            {SPEEDS.map((s) => (
+              <option key={s} value={s}>
+                {s}×
+              </option>
+            ))}
+          </select>
+        </label>
+        <output className="readout" htmlFor="scrub" data-testid="readout">
+          Frame {frame} / {last} · {seconds} s / {total} s
+        </output>
+      </div>
     </div>
   );
 }
