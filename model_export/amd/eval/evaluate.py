@@ -618,10 +618,11 @@ def render_markdown(result: dict, timing: dict, data: EvalData, cs: CompoundSet)
     ]
     if evl.get("test"):
         t = evl["test"]
+        rp = " / ".join(f"{t[f'r_precision_top{k}']:.3f}" for k in (1, 2, 3) if f"r_precision_top{k}" in t) or "n/a"
         lines += [
-            f"Evaluator on real test data ({t['items']} windows, one caption each): R-precision top-1/2/3 "
-            f"{t['r_precision_top1']:.3f} / {t['r_precision_top2']:.3f} / {t['r_precision_top3']:.3f}, MM-Dist "
-            f"{t['mm_dist']:.3f}, content accuracy {t['content_acc']:.3f}, style accuracy {t['style_acc']:.3f}.",
+            f"Evaluator on real test data ({t['items']} windows, one caption each): R-precision top-1/2/3 {rp}, "
+            f"MM-Dist {t['mm_dist']:.3f}, content accuracy {t['content_acc']:.3f}, style accuracy "
+            f"{t['style_acc']:.3f}.",
             "",
         ]
     names = [

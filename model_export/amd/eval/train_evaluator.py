@@ -44,6 +44,7 @@ from ..model.evaluator import (
     keep_motion_dims,
     weights_sha256,
 )
+from ..model.evaluator import VERSION as NETWORK_VERSION
 from . import metrics
 from .data import EvalData, embed_all_captions, load_eval_data
 
@@ -101,9 +102,9 @@ class EvaluatorTrainConfig:
         return d
 
     def run_key(self, data_key: str) -> str:
-        """Folder name: what is learned (not notes, paths or thread count) and the data it is learned from."""
+        """Folder name: what is learned (not notes or paths), the network code's version and the data."""
         learned = {k: v for k, v in self.to_dict().items() if k not in ("notes", "data_dir", "embedding_cache")}
-        blob = json.dumps({"config": learned, "data": data_key}, sort_keys=True)
+        blob = json.dumps({"config": learned, "data": data_key, "network_version": NETWORK_VERSION}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -236,16 +237,14 @@ def figures(net: EvaluatorNet, data: EvalData, text: np.ndarray, items: np.ndarr
     """R-precision top-1/2/3 (pools of 32, mean over `repeats` shufflings), MM-Dist, content and style accuracy."""
     e = embed_items(net, data, text, items)
     takes = data.windows[items[:, 0], 0]
-    rp = np.mean([metrics.r_precision(e["text"], e["motion"], rng=r) for r in range(repeats)], axis=0)
-    return {
-        "items": len(items),
-        "r_precision_top1": round(float(rp[0]), 4),
-        "r_precision_top2": round(float(rp[1]), 4),
-        "r_precision_top3": round(float(rp[2]), 4),
-        "mm_dist": round(metrics.mm_dist(e["text"], e["motion"]), 4),
-        "content_acc": round(metrics.accuracy(e["content"], data.content_of[takes]), 4),
-        "style_acc": round(metrics.accuracy(e["style"], data.style_of[takes]), 4),
-    }
+    out: dict[str, Any] = {"items": len(items)}
+    if len(items) >= metrics.R_PRECISION_BATCH:  # else no full pool: the figure does not exist
+        rp = np.mean([metrics.r_precision(e["text"], e["motion"], rng=r) for r in range(repeats)], axis=0)
+        out |= {f"r_precision_top{k + 1}": round(float(rp[k]), 4) for k in range(3)}
+    out["mm_dist"] = round(metrics.mm_dist(e["text"], e["motion"]), 4)
+    out["content_acc"] = round(metrics.accuracy(e["content"], data.content_of[takes]), 4)
+    out["style_acc"] = round(metrics.accuracy(e["style"], data.style_of[takes]), 4)
+    return out
 
 
 @torch.no_grad()
@@ -388,11 +387,11 @@ def train_evaluator(
     os.replace(tmp, out / "evaluator.pt")
     (out / "evaluator.json").write_text(json.dumps(meta, indent=1) + "\n")
     t = figs.get("test", figs["val"])
+    rp = "/".join(f"{t[f'r_precision_top{k}']:.3f}" for k in (1, 2, 3) if f"r_precision_top{k}" in t) or "n/a"
     log(
         f"amd train-evaluator: best step {best['step']} of {step} ({stopped}), {minutes:.1f} min, sha256 {sha[:16]}; "
-        f"{'test' if 'test' in figs else 'val'}: R-precision {t['r_precision_top1']:.3f}/{t['r_precision_top2']:.3f}/"
-        f"{t['r_precision_top3']:.3f}, MM-Dist {t['mm_dist']:.3f}, content {t['content_acc']:.3f}, "
-        f"style {t['style_acc']:.3f} -> {out}"
+        f"{'test' if 'test' in figs else 'val'}: R-precision {rp}, MM-Dist {t['mm_dist']:.3f}, "
+        f"content {t['content_acc']:.3f}, style {t['style_acc']:.3f} -> {out}"
     )
     return out
 

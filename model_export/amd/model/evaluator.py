@@ -35,6 +35,7 @@ from torch import Tensor, nn
 from ..core.skeleton import FEATURE_SLICES, N_FEATURES
 
 TEXT_DIM = 384
+VERSION = 2  # of this module's network code; part of the trained evaluator's run key
 UNIT = 4  # frames per motion token: the window unit
 CONTACT = slice(*FEATURE_SLICES["foot_contact"])
 MOTION_DIMS = N_FEATURES - (CONTACT.stop - CONTACT.start)
@@ -72,14 +73,9 @@ class MotionEncoder(nn.Module):
         super().__init__()
         d = cfg.width
         self.frame_in = nn.Linear(MOTION_DIMS, d)
-        self.conv = nn.Sequential(
-            nn.Conv1d(d, d, 4, stride=2, padding=1),
-            nn.Dropout(cfg.dropout),
-            nn.LeakyReLU(0.2),
-            nn.Conv1d(d, d, 4, stride=2, padding=1),
-            nn.Dropout(cfg.dropout),
-            nn.LeakyReLU(0.2),
-        )
+        self.conv1 = nn.Conv1d(d, d, 4, stride=2, padding=1)
+        self.conv2 = nn.Conv1d(d, d, 4, stride=2, padding=1)
+        self.act = nn.Sequential(nn.Dropout(cfg.dropout), nn.LeakyReLU(0.2))
         self.pos = nn.Parameter(torch.randn(cfg.max_frames // UNIT, d) * 0.02)
         layer = nn.TransformerEncoderLayer(
             d, cfg.heads, 4 * d, cfg.dropout, activation="gelu", batch_first=True, norm_first=True
@@ -92,8 +88,12 @@ class MotionEncoder(nn.Module):
         """x (B, F, 259) normalised, F a multiple of 4, padded frames (index >= length) ignored -> (B, embed_dim)."""
         b, f, _ = x.shape
         frame_mask = (torch.arange(f, device=x.device)[None] < length[:, None]).to(x.dtype)
+        # Padded frames are zeroed before each convolution, so a clip's embedding does not depend on how long
+        # the other clips of its batch are (the convolution's bias would otherwise leak into the padding).
         h = self.frame_in(x) * frame_mask[..., None]
-        h = self.conv(h.transpose(1, 2)).transpose(1, 2)  # (B, F / 4, d)
+        h = self.act(self.conv1(h.transpose(1, 2)))  # (B, d, F / 2)
+        h = h * frame_mask[:, None, ::2]
+        h = self.act(self.conv2(h)).transpose(1, 2)  # (B, F / 4, d)
         n = f // UNIT
         token_mask = frame_mask[:, ::UNIT][:, :n]
         h = (h + self.pos[:n]) * token_mask[..., None]
