@@ -3,7 +3,7 @@ import { createRequire } from 'node:module';
 import { dirname, join } from 'node:path';
 import { fileURLToPath } from 'node:url';
 import react from '@vitejs/plugin-react';
-import type { Plugin } from 'vite';
+import { defaultClientConditions, type Plugin } from 'vite';
 import { defineConfig } from 'vitest/config';
 
 // Cross-origin isolation, so that onnxruntime-web can use threads (SharedArrayBuffer). `amd serve`
@@ -45,6 +45,11 @@ export default defineConfig({
   plugins: [react(), copyOrtRuntime()],
   server: { headers: isolation, proxy: { '/api': backend, '/models': backend } },
   preview: { headers: isolation, proxy: { '/api': backend, '/models': backend } },
+  // onnxruntime-web's build that loads its runtime from wasmPaths (/ort/) instead of also bundling the
+  // 15 MB .wasm as an asset nobody fetches.
+  resolve: { conditions: ['onnxruntime-web-use-extern-wasm', ...defaultClientConditions] },
+  // The generation worker is an ES module: onnxruntime-web imports its runtime (/ort/*.mjs) dynamically.
+  worker: { format: 'es' },
   build: {
     outDir: 'dist',
     emptyOutDir: true,
