@@ -7,6 +7,7 @@ import { exportBvh, matrixToEuler, rotationOrders, unwrapEuler } from './bvhExpo
 import { BANDAI_WALK, CGSPEED_05_03, corpusMember } from './corpus.fixture';
 import { importBvh, parseBvh, bvhGlobalPositions } from './bvhImport';
 import { quaternionToMatrix } from './jointsToFeatures';
+import { exportJointNames } from './retarget';
 import { maxJointError, poseJoints, solvePose } from './skeletonPose';
 
 const SKELETON = new URL('../../../testdata/skeleton.json', import.meta.url);
@@ -20,7 +21,7 @@ export function threeJoints(
 ): { joints: Float64Array; frames: number } {
   const { skeleton: bvh, clip } = new BVHLoader().parse(text);
   const byName = new Map(bvh.bones.map((b) => [b.name, b]));
-  const bones: Bone[] = JOINT_NAMES.map((n) => {
+  const bones: Bone[] = exportJointNames().map((n) => {
     const b = byName.get(n);
     if (b === undefined) throw new Error(`BVHLoader has no bone ${n}`);
     return b;
@@ -144,6 +145,21 @@ describe('exportBvh re-imports through three.js BVHLoader within 1 cm', { timeou
     });
   });
 
+  it('imports back through importBvh (Mixamo names, centimetres) onto the same joints', () => {
+    const clip = importBvh(corpusMember(...BANDAI_WALK), 'dataset-1_walk_normal_001.bvh', skeleton);
+    const again = importBvh(exportBvh(clip.joints, clip.frames, skeleton), 'studio.bvh', skeleton);
+    expect(again.naming).toBe('mixamo');
+    expect(again.source.unit).toBe('centimetres');
+    expect(again.frames).toBe(clip.frames);
+    const err = maxJointError(again.joints, clip.joints);
+    console.log(`export -> importBvh round trip: joint error max ${(err * 1000).toFixed(4)} mm`);
+    expect(err).toBeLessThan(1e-3);
+    let worst = 0;
+    for (let i = 0; i < clip.features.length; i++)
+      worst = Math.max(worst, Math.abs(again.features[i] - clip.features[i]));
+    expect(worst).toBeLessThan(1e-2); // features of the same motion (contacts are 0/1 and did not flip)
+  });
+
   it('a synthetic clip with twist, a full turn of the pelvis and a travelling root', () => {
     const frames = 120;
     const joints = syntheticClip(skeleton, frames);
@@ -162,7 +178,7 @@ describe('exportBvh re-imports through three.js BVHLoader within 1 cm', { timeou
     const pos = bvhGlobalPositions(m);
     const mine = new Float64Array(frames * N_JOINTS * 3);
     for (let t = 0; t < frames; t++) {
-      JOINT_NAMES.forEach((name, j) => {
+      exportJointNames().forEach((name, j) => {
         const src = m.names.indexOf(name);
         for (let c = 0; c < 3; c++)
           mine[(t * N_JOINTS + j) * 3 + c] = pos[(t * m.names.length + src) * 3 + c] / 100;
@@ -191,7 +207,7 @@ describe('exportBvh writes a plain BVH (what Blender and MotionBuilder read)', (
 
   it('has HIERARCHY, one ROOT, 21 JOINTs, 5 End Sites, MOTION, Frames and a 20 fps Frame Time', () => {
     expect(lines[0]).toBe('HIERARCHY');
-    expect(lines[1]).toBe('ROOT pelvis');
+    expect(lines[1]).toBe('ROOT Hips');
     expect(lines.filter((l) => /^\s*JOINT \w+$/.test(l))).toHaveLength(21);
     expect(lines.filter((l) => l.trim() === 'End Site')).toHaveLength(5);
     const motion = lines.indexOf('MOTION');
@@ -211,9 +227,10 @@ describe('exportBvh writes a plain BVH (what Blender and MotionBuilder read)', (
     const order = Object.fromEntries(JOINT_NAMES.map((n, j) => [n, rotationOrders(skeleton)[j]]));
     expect(order).toMatchObject({ pelvis: 'YXZ', l_hip: 'ZYX', l_knee: 'ZYX', spine1: 'ZYX', neck: 'ZYX' });
     expect(order).toMatchObject({ l_ankle: 'YZX', l_collar: 'ZXY', l_shoulder: 'ZXY', r_elbow: 'ZXY' });
+    const byExportName = Object.fromEntries(exportJointNames().map((n, j) => [n, order[JOINT_NAMES[j]]]));
     const m = parseBvh(text, 'x.bvh');
     m.names.forEach((name, j) => {
-      const want = order[name].split('').map((a) => `${a}rotation`);
+      const want = byExportName[name].split('').map((a) => `${a}rotation`);
       expect(m.channels[j].filter((c) => c.endsWith('rotation'))).toEqual(want);
     });
   });
@@ -227,7 +244,7 @@ describe('exportBvh writes a plain BVH (what Blender and MotionBuilder read)', (
     }
     expect(lines[3]).toBe('\tOFFSET 0.000000 0.000000 0.000000');
     const m = parseBvh(text, 'x.bvh');
-    expect(m.names).toEqual(expect.arrayContaining([...JOINT_NAMES]));
+    expect(m.names).toEqual(expect.arrayContaining(exportJointNames()));
     lines.forEach((l, i) => {
       if (l.trim() === 'End Site') {
         const o = lines[i + 2].trim().split(' ').slice(1).map(Number);

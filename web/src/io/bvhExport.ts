@@ -2,7 +2,8 @@
 //
 // Rotations come from `solvePose` (skeletonPose.ts: swing-only rotations on the skeleton file's bones,
 // stable twist; the reasons are there). The file is the plainest BVH every importer reads:
-// - HIERARCHY with the 22 joints under their skeleton-file names, the pelvis as ROOT with OFFSET 0
+// - HIERARCHY with the 22 joints under Mixamo's names (`exportJointNames`: tools that retarget Mixamo
+//   rigs recognise them, and the studio's own import reads the file back), the pelvis (Hips) as ROOT with OFFSET 0
 //   (importers disagree on whether a root's position channels add to its OFFSET or replace it; with
 //   OFFSET 0 both readings agree), End Site blocks on the five leaves (head, wrists, toes) so that
 //   Blender can give every leaf bone a length;
@@ -15,6 +16,7 @@
 // Euler angles are unwrapped over time (each frame picks, of the two equivalent Euler solutions and
 // their 360° turns, the one nearest the previous frame), so curves in an editor have no 360° jumps.
 import type { Skeleton } from '../core/skeleton';
+import { exportJointNames } from './retarget';
 import { solvePose, type SkeletonPose } from './skeletonPose';
 
 export interface BvhExportOptions {
@@ -134,6 +136,7 @@ export function poseToBvh(
   });
 
   const orders = rotationOrders(skeleton);
+  const names = exportJointNames();
   const out: string[] = ['HIERARCHY'];
   const order: number[] = []; // joints in the order their channels appear (depth first)
   const write = (j: number, depth: number): void => {
@@ -143,7 +146,7 @@ export function poseToBvh(
       .map((a) => `${a}rotation`)
       .join(' ');
     const off = j === 0 ? [0, 0, 0] : [offsets[3 * j], offsets[3 * j + 1], offsets[3 * j + 2]];
-    out.push(`${tab}${j === 0 ? 'ROOT' : 'JOINT'} ${skeleton.names[j]}`, `${tab}{`);
+    out.push(`${tab}${j === 0 ? 'ROOT' : 'JOINT'} ${names[j]}`, `${tab}{`);
     out.push(`${tab}\tOFFSET ${off.map((v) => num(v * k, 6)).join(' ')}`);
     out.push(
       j === 0 ? `${tab}\tCHANNELS 6 Xposition Yposition Zposition ${rot}` : `${tab}\tCHANNELS 3 ${rot}`,

@@ -7,6 +7,7 @@ import { JOINT_NAMES, N_JOINTS, parseSkeleton } from '../core/skeleton';
 import { importBvh } from './bvhImport';
 import { BANDAI_WALK, corpusMember } from './corpus.fixture';
 import { exportGlb } from './glbExport';
+import { exportJointNames } from './retarget';
 import { maxJointError, poseJoints, solvePose } from './skeletonPose';
 
 // The Khronos glTF validator (npm gltf-validator, compiled from Dart; it ships no types).
@@ -31,7 +32,7 @@ const skeleton = parseSkeleton(JSON.parse(readFileSync(SKELETON, 'utf8')));
 async function threeJoints(glb: Uint8Array, fps: number): Promise<{ joints: Float64Array; frames: number }> {
   const buffer = glb.buffer.slice(glb.byteOffset, glb.byteOffset + glb.byteLength) as ArrayBuffer;
   const gltf = await new GLTFLoader().parseAsync(buffer, '');
-  const nodes = JOINT_NAMES.map((n) => {
+  const nodes = exportJointNames().map((n) => {
     const o = gltf.scene.getObjectByName(n);
     if (o === undefined) throw new Error(`no node ${n}`);
     return o;

@@ -11,6 +11,7 @@
 // The mannequin: a box along every bone, a head, hands and toes, each skinned wholly to the joint that
 // moves it (rigid segments, like a wooden artist's mannequin), in a bind pose standing on the floor.
 import { N_JOINTS, type Skeleton } from '../core/skeleton';
+import { exportJointNames } from './retarget';
 import { matrixToQuaternion, solvePose, type SkeletonPose } from './skeletonPose';
 
 const GLB_MAGIC = 0x46546c67; // "glTF"
@@ -240,11 +241,12 @@ export function poseToGlb(pose: SkeletonPose, skeleton: Skeleton, fps: number): 
     if (p >= 0) children[p].push(j);
   });
   const jointNode = (j: number): number => j + 1;
+  const names = exportJointNames(); // Mixamo's, as the BVH export's
   const nodes: Record<string, unknown>[] = [{ name: 'mannequin', mesh: 0, skin: 0 }];
   for (let j = 0; j < N_JOINTS; j++) {
     const p = skeleton.parents[j];
     const t = p < 0 ? bind[j] : [bind[j][0] - bind[p][0], bind[j][1] - bind[p][1], bind[j][2] - bind[p][2]];
-    const node: Record<string, unknown> = { name: skeleton.names[j], translation: t.map(Math.fround) };
+    const node: Record<string, unknown> = { name: names[j], translation: t.map(Math.fround) };
     if (children[j].length > 0) node['children'] = children[j].map(jointNode);
     nodes.push(node);
   }

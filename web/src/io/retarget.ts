@@ -293,3 +293,17 @@ export function cgspeedFps(fileName: string): number {
   }
   return rule.default;
 }
+
+/**
+ * The names the exporters give the 22 joints: Mixamo's (from its naming table, where each SMPL joint
+ * is one Mixamo joint), so an exported file is recognised by the retargeting tools that know Mixamo
+ * rigs, and a file the studio exported imports back through the same table.
+ */
+export function exportJointNames(): string[] {
+  const table = NAMINGS['mixamo'];
+  return JOINT_NAMES.map((joint) => {
+    const src = table[joint];
+    if (src.length !== 1) throw new Error(`the mixamo table blends joints for ${joint}`);
+    return src[0][0];
+  });
+}
