@@ -78,10 +78,13 @@ def bench_sampler(
     embedding_cache: str = "",
     seed: int = 0,
     log: Any = None,
+    evaluator_dir: str | Path | None = None,
 ) -> list[dict]:
     say = log or (lambda s: print(s, flush=True))
     t_start = time.perf_counter()
-    ctx = setup(model_dir, backend, threads, checkpoint, evaluator_config, data_dir, embedding_cache, say)
+    ctx = setup(
+        model_dir, backend, threads, checkpoint, evaluator_config, data_dir, embedding_cache, say, evaluator_dir
+    )
     data, ev = ctx.data, ctx.evaluator
     test_w = data.split_windows("test")
     n = min(items, len(test_w)) // metrics.R_PRECISION_BATCH * metrics.R_PRECISION_BATCH

@@ -359,6 +359,7 @@ def setup(
     data_dir: str | Path | None,
     embedding_cache: str,
     say: Callable[[str], None],
+    evaluator_dir: str | Path | None = None,
 ) -> Context:
     model = load_exported(resolve_model_dir(model_dir))
     overrides: dict[str, Any] = {"embedding_cache": embedding_cache}
@@ -369,7 +370,7 @@ def setup(
     trained_on = model.manifest.get("data", {}).get("prepared_key")
     if trained_on not in (None, data.key):
         say(f"warning: model {model.version} was trained on prepared data {trained_on}, evaluating on {data.key}")
-    ev = load_or_train(ecfg, data=data)
+    ev = load_or_train(ecfg, data=data, out=Path(evaluator_dir) if evaluator_dir else None)
     say(f"evaluator {ev.sha256[:16]} ({ev.path}); model {model.version} ({model.path})")
 
     from ..train import TRAIN_ROOT
@@ -392,12 +393,15 @@ def evaluate(
     data_dir: str | Path | None = None,
     embedding_cache: str = "",
     log: Callable[[str], None] | None = None,
+    evaluator_dir: str | Path | None = None,
 ) -> dict:
     """Run the whole evaluation; writes metrics.json and metrics.md into `out` and returns the JSON."""
     t_start = time.perf_counter()
     proto = protocol or Protocol()
     say = log or (lambda s: print(s, flush=True))
-    ctx = setup(model_dir, backend, threads, checkpoint, evaluator_config, data_dir, embedding_cache, say)
+    ctx = setup(
+        model_dir, backend, threads, checkpoint, evaluator_config, data_dir, embedding_cache, say, evaluator_dir
+    )
     model, data, ev, denoise, text_of = ctx.model, ctx.data, ctx.evaluator, ctx.denoise, ctx.text_of
     gen = ctx.generator()
     all_text = ctx.all_text
