@@ -19,13 +19,16 @@ export function PlaybackControls({ playhead }: Props) {
 
   return (
     <div className="transport">
-      <button type="button" className="play" onClick={() => playhead.toggle()} disabled={nFrames < 2}>
-        {playing ? 'Pause' : 'Play'}
-      </button>
-      <div className="field scrub">
-        <label htmlFor="scrub">Scrub</label>
+      <div className="transport-row">
+        <button type="button" className="play" onClick={() => playhead.toggle()} disabled={nFrames < 2}>
+          {playing ? 'Pause' : 'Play'}
+        </button>
+        <label htmlFor="scrub" className="inline">
+          Scrub
+        </label>
         <input
           id="scrub"
+          className="scrub"
           type="range"
           min={0}
           max={last}
