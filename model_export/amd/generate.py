@@ -155,6 +155,8 @@ def check_spec(spec: object, limits: Mapping[str, Any] | None = None) -> None:
             "schema_violation", f"{len(blocks)} blocks need {len(blocks) - 1} seam modes, got {len(modes)}"
         )
     for j, m in enumerate(modes, start=1):
+        if type(m) is not str:
+            raise GenerationError("schema_violation", f"seam {j}: the mode must be a string")
         if m not in lim["modes"]:
             raise GenerationError("unknown_mode", f"seam {j}: unknown mode {m!r}: use one of {', '.join(lim['modes'])}")
     steps_per_second = round(1 / d["step"])

@@ -205,6 +205,20 @@ def test_bad_specs_are_refused_with_a_message_that_says_what_to_change(spec, cod
     assert e.value.code == code
 
 
+def test_check_spec_agrees_with_the_backends_validator_on_every_shared_spec_vector():
+    # its first error is one of the errors backend/amd_server/spec.py reports, and it passes exactly what that passes
+    cases = json.loads((TESTDATA / "spec_vectors.json").read_text())["spec_cases"]
+    assert len(cases) > 100
+    for case in cases:
+        want = {e["code"] for e in case["errors"]}
+        try:
+            check_spec(case["spec"])
+        except GenerationError as e:
+            assert e.code in want, (case["id"], case["name"], e.code, want)
+        else:
+            assert not want, (case["id"], case["name"], want)
+
+
 # ----------------------------------------------------------------------------- the command
 
 
