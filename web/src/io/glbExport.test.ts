@@ -3,7 +3,7 @@ import { createRequire } from 'node:module';
 import { AnimationMixer, LoopOnce, Vector3, type Object3D } from 'three';
 import { GLTFLoader } from 'three/examples/jsm/loaders/GLTFLoader.js';
 import { describe, expect, it } from 'vitest';
-import { JOINT_NAMES, N_JOINTS, parseSkeleton } from '../core/skeleton';
+import { N_JOINTS, parseSkeleton } from '../core/skeleton';
 import { importBvh } from './bvhImport';
 import { BANDAI_WALK, corpusMember } from './corpus.fixture';
 import { exportGlb } from './glbExport';
