@@ -1,3 +1,4 @@
+import { readFileSync } from 'node:fs';
 import { describe, expect, it } from 'vitest';
 import {
   footSkateRatio,
@@ -82,4 +83,61 @@ describe('seamReadouts', () => {
     expect(readReference({})).toEqual({});
     expect(readReference(null)).toEqual({});
   });
+});
+
+// Written by the Python reference (`amd vectors`, amd.eval.metrics); read here, never edited.
+interface SeamVectors {
+  tolerance: number;
+  window: number;
+  skate_joints: number[];
+  fps: number;
+  n_joints: number;
+  cases: {
+    name: string;
+    frames: number;
+    joints: number[];
+    seams: number[];
+    jerk_curve: number[];
+    foot_skate: number;
+    readouts: {
+      frame: number;
+      start: number;
+      stop: number;
+      full_window: boolean;
+      peak_jerk: number;
+      foot_skate: number;
+    }[];
+  }[];
+}
+
+describe('the port against testdata/seam_metrics.json', () => {
+  const vectors = JSON.parse(
+    readFileSync(new URL('../../../testdata/seam_metrics.json', import.meta.url), 'utf8'),
+  ) as SeamVectors;
+
+  it('uses the same window and feet as Python', () => {
+    expect(transitionWindow(100, vectors.window)).toEqual(transitionWindow(100));
+    expect(vectors.cases.length).toBeGreaterThanOrEqual(3);
+  });
+
+  for (const c of vectors.cases) {
+    it(`matches ${c.name}`, () => {
+      const m: Motion = { joints: c.joints, frames: c.frames, nJoints: vectors.n_joints };
+      const tol = vectors.tolerance;
+      const curve = jerkCurve(m);
+      expect(curve).toHaveLength(c.jerk_curve.length);
+      curve.forEach((v, i) => expect(Math.abs(v - c.jerk_curve[i])).toBeLessThanOrEqual(tol));
+      expect(
+        Math.abs(footSkateRatio(m, vectors.skate_joints, vectors.fps) - c.foot_skate),
+      ).toBeLessThanOrEqual(tol);
+      const readouts = seamReadouts(m, c.seams, vectors.skate_joints, vectors.fps);
+      readouts.forEach((r, i) => {
+        const want = c.readouts[i];
+        expect(r.frame).toBe(want.frame);
+        expect(r.fullWindow).toBe(want.full_window);
+        expect(Math.abs(r.peakJerk - want.peak_jerk)).toBeLessThanOrEqual(tol);
+        expect(Math.abs(r.footSkate - want.foot_skate)).toBeLessThanOrEqual(tol);
+      });
+    });
+  }
 });
