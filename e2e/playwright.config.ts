@@ -1,5 +1,5 @@
 // Playwright journeys against the built studio (web/dist), in Debian's Chromium: no browser download.
-import { existsSync } from 'node:fs';
+import { existsSync, readFileSync } from 'node:fs';
 import { fileURLToPath } from 'node:url';
 import { defineConfig } from '@playwright/test';
 
@@ -11,8 +11,26 @@ if (!existsSync(`${root}web/dist/index.html`)) {
   throw new Error('web/dist/index.html is missing: run `npm run build:web` before `npm run test:e2e`');
 }
 
+// The model the server runs: AMD_MODEL_DIR if set, else the tiny random-weight model that scripts/test.sh
+// makes in .cache/tiny-model (`python -m amd.tiny_model`), else the server's default (models/current.json).
+function modelDir(): string | undefined {
+  if (process.env['AMD_MODEL_DIR'] !== undefined) return process.env['AMD_MODEL_DIR'];
+  const current = `${root}.cache/tiny-model/current.json`;
+  if (!existsSync(current)) return undefined;
+  const { version } = JSON.parse(readFileSync(current, 'utf8')) as { version: string };
+  return `${root}.cache/tiny-model/${version}`;
+}
+const model = modelDir();
+
 // The studio is served as in production: `amd serve` (FastAPI, web/dist behind COOP/COEP and the CSP).
-const server = { name: 'amd serve', command: `cd .. && .venv/bin/amd serve --port ${PORT}` };
+const server = {
+  name: 'amd serve',
+  command: `cd .. && .venv/bin/amd serve --port ${PORT}`,
+  env: {
+    ...(process.env as Record<string, string>),
+    ...(model !== undefined ? { AMD_MODEL_DIR: model } : {}),
+  },
+};
 
 export default defineConfig({
   testDir: 'tests',

@@ -19,6 +19,8 @@ if ! git diff --quiet -- testdata || [ -n "$(git ls-files --others --exclude-sta
 fi
 step "tsc, eslint, prettier"; npm run --silent lint:ts
 step "pytest"; pytest -q
+step "tiny model for vitest and playwright (python -m amd.tiny_model; e2e serves it)"
+rm -rf .cache/tiny-model && python -m amd.tiny_model .cache/tiny-model >/dev/null
 step "vitest"; npm run --silent test:vitest
 step "build studio"; npm run --silent build:web
 step "playwright"; npm run --silent test:e2e

@@ -89,6 +89,25 @@ function clipOf(
   };
 }
 
+/**
+ * One run of each network before the first request: onnxruntime-web plans its kernels and grows its
+ * memory on a session's first run (FACTS.md section 12: up to 70 ms), which would otherwise land in the
+ * first clip's status line.
+ */
+async function warmUp(m: LoadedModels): Promise<void> {
+  const embedding = await m.embedder.embed('a person walks forward');
+  await m.duration.suggest(embedding, m.skeleton.fps);
+  const { prevFrames, nFeatures, framesPerToken } = m.denoiser.shape;
+  const frames = 10 * framesPerToken;
+  await m.denoiser.run(new Float64Array(frames * nFeatures), 999, {
+    frames,
+    textCur: embedding,
+    textPrev: new Float32Array(embedding.length),
+    prevMotion: new Float32Array(prevFrames * nFeatures),
+    prevMask: new Float32Array(prevFrames),
+  });
+}
+
 export class GenerationEngine {
   private models: LoadedModels | null = null;
   private threads = 1;
@@ -120,7 +139,9 @@ export class GenerationEngine {
             fromCache: p.fromCache,
           }),
       });
-      this.models = await buildModels(index, files);
+      const models = await buildModels(index, files);
+      await warmUp(models);
+      this.models = models;
     }
     return this.info(this.models);
   }
