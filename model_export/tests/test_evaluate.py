@@ -145,12 +145,10 @@ def test_ort_batch_items_equal_the_same_items_run_alone(setup_dirs):
 
 def test_torch_backend_is_used_only_when_the_checkpoint_is_the_export(setup_dirs):
     model = load_exported(setup_dirs["model"])
-    same = make_denoiser(model, "auto", 1, setup_dirs["ckpt"], log=lambda s: None)
+    assert isinstance(make_denoiser(model, "auto", 1, setup_dirs["ckpt"], log=lambda s: None), OrtDenoiser)
+    same = make_denoiser(model, "torch", 1, setup_dirs["ckpt"], log=lambda s: None)
     assert isinstance(same, TorchDenoiser)
     assert parity(OrtDenoiser(model), same, model) <= 1e-4
-    messages: list[str] = []
-    fallback = make_denoiser(model, "auto", 1, setup_dirs["other_ckpt"], log=messages.append)
-    assert isinstance(fallback, OrtDenoiser) and "not the exported model" in messages[0]
     with pytest.raises(ValueError, match="not the exported model"):
         make_denoiser(model, "torch", 1, setup_dirs["other_ckpt"], log=lambda s: None)
 

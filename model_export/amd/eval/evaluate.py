@@ -396,7 +396,7 @@ def evaluate(
     evaluator_dir: str | Path | None = None,
 ) -> dict:
     """Run the whole evaluation; writes metrics.json and metrics.md into `out` and returns the JSON."""
-    t_start = time.perf_counter()
+    t_start, cpu_start = time.perf_counter(), time.process_time()
     proto = protocol or Protocol()
     say = log or (lambda s: print(s, flush=True))
     ctx = setup(
@@ -523,6 +523,7 @@ def evaluate(
     }
     timing = {
         "seconds": round(seconds, 1),
+        "cpu_seconds": round(time.process_time() - cpu_start, 1),  # all threads: the wall time of a quiet machine
         "backend": getattr(denoise, "name", "?"),
         "threads": threads,
         "segment_passes": gen.segments,
@@ -616,7 +617,8 @@ def render_markdown(result: dict, timing: dict, data: EvalData, cs: CompoundSet)
         f"Compound pairs cut to <= {COMPOUND_PREV_MAX} frames before the seam and <= "
         f"max_frames in total; GT_jerk (AUJ) = {cs.gt_jerk:.6f} m/frame³ (mean per-frame jerk of the real "
         "training takes).",
-        f"Run: {timing['seconds'] / 60:.1f} min, denoiser backend {timing['backend']} ({timing['threads']} threads), "
+        f"Run: {timing['seconds'] / 60:.1f} min wall, {timing['cpu_seconds'] / 60:.1f} min of CPU, denoiser backend "
+        f"{timing['backend']} ({timing['threads']} threads), "
         f"{timing['segment_passes']} sampler passes in {timing['generation_seconds']:.0f} s.",
         "",
     ]

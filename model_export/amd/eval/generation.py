@@ -10,7 +10,11 @@ segments, so it offers two batched callables of the same weights (amd.core.timel
   model: one guided step on random inputs (with and without previous motion) through both, max abs difference
   <= TORCH_PARITY (export's own parity bound); otherwise the command says why and runs "ort".
 
-`measure_backends` times both on the same batch, so the choice is measured, not assumed.
+Measured 2026-12-13 on this machine (shipped config 192 x 4, an intermediate checkpoint, 10 DDIM steps, CPU
+seconds of the process, one thread each): 32 single test segments 3.6 s through "ort" against 7.4 s through
+"torch" (batched); 8 compound pairs in all four modes (48 sampler passes) 7.1 s against 8.4 s. onnxruntime's
+per-item calls beat torch's batched ones at this width, so "auto" is "ort"; "torch" stays for a GPU or a wider
+model. `measure_backends` repeats the measurement on any model.
 """
 
 from __future__ import annotations
@@ -204,32 +208,23 @@ def parity(a: Any, b: Any, model: ExportedModel) -> float:
 def make_denoiser(
     model: ExportedModel, backend: str, threads: int, checkpoint: Path | None, log: Any = print
 ) -> OrtDenoiser | TorchDenoiser:
-    """The batched denoiser to evaluate with; "torch" only when the checkpoint is proven to be the export."""
+    """The batched denoiser to evaluate with: "ort"/"auto", or "torch" only when the checkpoint is proven to be the
+    export (raises otherwise, naming the difference)."""
     ort_d = OrtDenoiser(model, threads)
-    if backend == "ort":
+    if backend in ("ort", "auto"):  # auto: the faster one measured here (module docstring)
+        log(f"denoiser: onnxruntime, {threads} sessions of one thread")
         return ort_d
+    if backend != "torch":
+        raise ValueError(f"unknown backend {backend!r}: use auto, ort or torch")
     if checkpoint is None or not (checkpoint / "ckpt.pt").is_file():
-        if backend == "torch":
-            raise FileNotFoundError(f"--backend torch needs the training checkpoint: none at {checkpoint}")
-        log(f"denoiser: onnxruntime ({threads} sessions), no training checkpoint at {checkpoint}")
-        return ort_d
-    try:
-        torch_d = TorchDenoiser(checkpoint, threads)
-    except (ImportError, RuntimeError, KeyError, ValueError) as e:
-        if backend == "torch":
-            raise
-        log(f"denoiser: onnxruntime, the checkpoint at {checkpoint} does not load ({e})")
-        return ort_d
+        raise FileNotFoundError(f"--backend torch needs the training checkpoint: none at {checkpoint}")
+    torch_d = TorchDenoiser(checkpoint, threads)
     diff = parity(ort_d, torch_d, model)
     if diff > TORCH_PARITY:
-        msg = (
-            f"the checkpoint at {checkpoint} (step {torch_d.step}) is not the exported model "
-            f"{model.version}: max abs difference {diff:.2e} > {TORCH_PARITY}"
+        raise ValueError(
+            f"the checkpoint at {checkpoint} (step {torch_d.step}) is not the exported model {model.version}: max abs "
+            f"difference {diff:.2e} > {TORCH_PARITY}; give --checkpoint the run it was exported from, or use ort"
         )
-        if backend == "torch":
-            raise ValueError(msg + "; give --checkpoint the run it was exported from")
-        log(f"denoiser: onnxruntime; {msg}")
-        return ort_d
     log(f"denoiser: torch ({threads} threads), checkpoint {checkpoint} = export {model.version} (max diff {diff:.1e})")
     return torch_d
 
