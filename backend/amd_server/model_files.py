@@ -85,7 +85,8 @@ class ModelFiles:
         self.manifest: dict[str, Any] = manifest
         self.files: dict[str, ServedFile] = {}  # URL path -> file
         self.listing: dict[str, dict[str, Any]] = {}  # name -> {url, bytes, sha384}
-        for name in VERSION_FILES:
+        # vocabulary.json (issue 8) when the export has it; older exports are served without
+        for name in [n for n in (*VERSION_FILES, "vocabulary.json") if n in manifest["files"]]:
             data = (model_dir / name).read_bytes()
             served = ServedFile.of(data, name)
             if served.sha384 != manifest["files"][name]["sha384"]:  # changed between the check and this read

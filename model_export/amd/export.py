@@ -13,6 +13,10 @@ Files written (all hashed in manifest.json):
   duration.onnx   E_D: text (B, 384) -> logits (B, 40); class c is c + 10 units of 4 frames.
   stats.json      the training split's feature mean and std (263 each) of the prepared data.
   skeleton.json   the prepared data's skeleton file (amd.core.skeleton).
+  vocabulary.json what the model knows (amd.vocabulary.build_vocabulary over the prepared data's takes, caption
+                  embeddings through the shared EmbeddingCache): card, int8 caption bank, calibrated thresholds.
+                  Optional for the loader (older exports lack it: no prompt understanding then), hashed like
+                  the rest when listed; the manifest's "vocabulary" holds its summary (`vocabulary_summary`).
   manifest.json   per file bytes, sha256 (hex) and sha384 in SRI form (sha384-<base64>); the training config,
                   the denoiser config, the prepared data's key, FLOPs per guided denoiser step, the opset;
                   "sampling" {steps, eta, w, variant}: the defaults every generator uses (amd.core.sampler's
@@ -46,7 +50,8 @@ import numpy as np
 from .core.sampler import DEFAULT_ETA, DEFAULT_STEPS, DEFAULT_VARIANT, DEFAULT_W
 
 OPSET = 17
-MODEL_FILES = ("denoiser.onnx", "duration.onnx", "stats.json", "skeleton.json")
+MODEL_FILES = ("denoiser.onnx", "duration.onnx", "stats.json", "skeleton.json")  # every export has these
+VOCABULARY_FILE = "vocabulary.json"  # exports since issue 8 have it too; older ones still load without
 DEFAULT_OUT = Path(__file__).resolve().parents[2] / "models"
 DENOISER_INPUTS = (
     "x_t",
@@ -195,6 +200,31 @@ def reference_figures(prepared: Path) -> dict[str, Any]:
     }
 
 
+def vocabulary_summary(vocab: dict[str, Any]) -> dict[str, Any]:
+    """The manifest's "vocabulary": the card without its example captions, the thresholds and calibration figures."""
+    card = vocab["card"]
+    return {
+        "file": VOCABULARY_FILE,
+        "contents": {k: {"takes": v["takes"], "minutes": v["minutes"]} for k, v in card["contents"].items()},
+        "styles": card["styles"],
+        "dance_styles": card["dance_styles"],
+        "thresholds": vocab["thresholds"],
+        "calibration": vocab["calibration"],
+        "bank_captions": len(vocab["bank"]["captions"]),
+    }
+
+
+def export_vocabulary(prepared: Path, out: Path, embedding_cache: Path | None = None) -> dict[str, Any]:
+    """Write out (vocabulary.json) from the prepared data's takes; returns the vocabulary."""
+    from .text_encoder import EmbeddingCache
+    from .vocabulary import build_vocabulary, write_vocabulary
+
+    takes = json.loads((prepared / "index.json").read_text())["takes"]
+    vocab = build_vocabulary(takes, EmbeddingCache(path=embedding_cache).get_many)
+    write_vocabulary(vocab, out)
+    return vocab
+
+
 def write_current(out_root: Path, version: str) -> Path:
     """out_root/current.json = {"version": version}, written atomically (temp file + rename)."""
     path = out_root / "current.json"
@@ -288,8 +318,14 @@ def example_inputs(cfg: Any, frames: int) -> dict[str, Any]:
     }
 
 
-def export_model(checkpoint_dir: Path | str, out_root: Path | str = DEFAULT_OUT, version: str | None = None) -> Path:
-    """Export the checkpoint's EMA denoiser and E_D with the data's stats and skeleton to out_root/<version>/."""
+def export_model(
+    checkpoint_dir: Path | str,
+    out_root: Path | str = DEFAULT_OUT,
+    version: str | None = None,
+    embedding_cache: Path | None = None,
+) -> Path:
+    """Export the checkpoint's EMA denoiser and E_D with the data's stats, skeleton and vocabulary to
+    out_root/<version>/ (embedding_cache: the caption cache's file, default the shared one)."""
     import torch
 
     from .model.denoiser import Denoiser, DenoiserConfig, forward_flops
@@ -333,8 +369,9 @@ def export_model(checkpoint_dir: Path | str, out_root: Path | str = DEFAULT_OUT,
             raise ValueError(f"{prepared / 'stats.npz'}: mean or std holds NaN or Inf; refused")
         (tmp / "stats.json").write_text(json.dumps(stats) + "\n")
         shutil.copyfile(prepared / "skeleton.json", tmp / "skeleton.json")
+        vocab = export_vocabulary(prepared, tmp / VOCABULARY_FILE, embedding_cache)
 
-        files = {name: file_entry(tmp / name) for name in MODEL_FILES}
+        files = {name: file_entry(tmp / name) for name in (*MODEL_FILES, VOCABULARY_FILE)}
         flops = forward_flops(dcfg, batch=2)
         body: dict[str, Any] = {
             "format": 1,
@@ -349,6 +386,7 @@ def export_model(checkpoint_dir: Path | str, out_root: Path | str = DEFAULT_OUT,
             "denoiser_io": {"inputs": list(DENOISER_INPUTS), "outputs": ["x0_uncond", "x0_cond"]},
             "sampling": {"steps": DEFAULT_STEPS, "eta": DEFAULT_ETA, "w": DEFAULT_W, "variant": DEFAULT_VARIANT},
             "reference": reference_figures(prepared),
+            "vocabulary": vocabulary_summary(vocab),
         }
         # the files fix the model; local paths in the training config must not change the name
         keyed = {"files": {k: v["sha256"] for k, v in files.items()}, "data": ckpt.get("data_key"), "opset": OPSET}

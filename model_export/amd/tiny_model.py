@@ -24,6 +24,19 @@ from .core.skeleton import N_FEATURES, Skeleton
 
 SYNTHETIC_TAKE_FRAMES = 81  # 4 s of joints (80 feature frames): long enough for the 60-frame transition window
 SYNTHETIC_TAKES = 3
+# Labels and captions of the synthetic walks, for the vocabulary card (amd.vocabulary): a few training captions
+# and held-out phrasings per take, enough for the badge's calibration halves.
+SYNTHETIC_STYLES = ("neutral", "elderly", "happy")
+SYNTHETIC_CAPTIONS = (
+    ("a person walks forward", "someone walks along a gentle curve"),
+    ("an elderly person walks slowly", "an old man walks forward carefully"),
+    ("a happy person walks forward", "someone walks cheerfully in a curve"),
+)
+SYNTHETIC_HELDOUT = (
+    ("a human strolls ahead",),
+    ("a senior citizen ambles along",),
+    ("a joyful figure strides onward",),
+)
 
 
 def _synthetic_takes(skeleton: Skeleton, seed: int) -> list[np.ndarray]:
@@ -58,9 +71,17 @@ def write_prepared(root: Path, seed: int = 0) -> Path:
         n = len(t) - 1
         entries.append(
             {"id": f"synthetic/walk-{k}", "split": "test", "n_frames": n, "feature_range": [f0, f0 + n],
-             "joint_range": [j0, j0 + len(t)]}
+             "joint_range": [j0, j0 + len(t)], "content": "walk", "style": SYNTHETIC_STYLES[k],
+             "captions": [SYNTHETIC_CAPTIONS[k][0]], "heldout_captions": list(SYNTHETIC_HELDOUT[k])}
         )  # fmt: skip
         j0, f0 = j0 + len(t), f0 + n
+    # The same walks as the training split the vocabulary card counts and the caption bank holds (the export
+    # reads only their labels and lengths).
+    entries += [
+        {**e, "id": f"{e['id']}-train", "split": "train", "captions": list(SYNTHETIC_CAPTIONS[k]),
+         "heldout_captions": []}
+        for k, e in enumerate(list(entries))
+    ]  # fmt: skip
     np.savez(prepared / "motion.npz", features=features.astype(np.float32), joints=joints.astype(np.float32))
 
     # One compound pair: take 0's features then take 1's, recovered as one motion (a real seam, no crossfade).

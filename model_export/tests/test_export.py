@@ -21,7 +21,15 @@ from amd.core.sampler import (  # noqa: E402
     sample,  # noqa: E402
 )
 from amd.core.skeleton import N_FEATURES  # noqa: E402
-from amd.export import check_model_dir, example_inputs, export_model, file_entry, guided_step_module  # noqa: E402
+from amd.export import (  # noqa: E402
+    MODEL_FILES,
+    VOCABULARY_FILE,
+    check_model_dir,
+    example_inputs,
+    export_model,
+    file_entry,
+    guided_step_module,
+)
 from amd.model import Denoiser, DenoiserConfig, DurationConfig, DurationNet  # noqa: E402
 from amd.tiny_model import write_checkpoint  # noqa: E402
 from onnx import numpy_helper  # noqa: E402
@@ -62,7 +70,8 @@ def test_manifest_lists_every_file_with_matching_hashes(exported):
     _, path = exported
     manifest = check_model_dir(path)
     assert path.name == manifest["version"] and len(manifest["version"]) == 12
-    assert set(manifest["files"]) == {"denoiser.onnx", "duration.onnx", "stats.json", "skeleton.json"}
+    names = {"denoiser.onnx", "duration.onnx", "stats.json", "skeleton.json", "vocabulary.json"}
+    assert set(manifest["files"]) == {*MODEL_FILES, VOCABULARY_FILE} == names
     for name, entry in manifest["files"].items():
         assert entry == file_entry(path / name), name
         assert entry["sha384"].startswith("sha384-")
@@ -85,6 +94,46 @@ def test_manifest_has_sampling_defaults_reference_figures_and_current_json(expor
     assert json.loads((path.parent / "current.json").read_text()) == {"version": path.name}
 
 
+def test_vocabulary_json_is_written_and_summarised_in_the_manifest(exported):
+    _, path = exported
+    manifest = check_model_dir(path)
+    vocab = json.loads((path / "vocabulary.json").read_text())
+    summary = manifest["vocabulary"]
+    # the synthetic prepared folder: three training walks in three styles, six distinct captions
+    assert summary["contents"] == {"walk": {"takes": 3, "minutes": vocab["card"]["contents"]["walk"]["minutes"]}}
+    assert set(summary["styles"]) == {"neutral", "elderly", "happy"} and summary["dance_styles"] == []
+    assert summary["thresholds"] == vocab["thresholds"] and summary["calibration"] == vocab["calibration"]
+    assert summary["bank_captions"] == len(vocab["bank"]["captions"]) == 6
+    assert summary["calibration"]["sizes"] == {"known": 3, "unknown": 162, "calibration_half": [2, 81]}
+    assert vocab["thresholds"]["unknown"] <= vocab["thresholds"]["known"]
+
+
+def test_a_tampered_vocabulary_is_refused(exported, tmp_path):
+    _, path = exported
+    copy = tmp_path / "m"
+    shutil.copytree(path, copy)
+    vocab = json.loads((copy / "vocabulary.json").read_text())
+    vocab["thresholds"]["known"] = 0.0  # everything "known": exactly what the hash must prevent
+    (copy / "vocabulary.json").write_text(json.dumps(vocab, separators=(",", ":")) + "\n")
+    with pytest.raises(ValueError, match="vocabulary.json: (bytes|sha256) mismatch"):
+        check_model_dir(copy)
+    (copy / "vocabulary.json").unlink()
+    with pytest.raises(ValueError, match="vocabulary.json: listed in the manifest but missing"):
+        check_model_dir(copy)
+
+
+def test_an_export_without_vocabulary_still_loads(exported, tmp_path):
+    """Exports from before issue 8 have no vocabulary.json; the loader's gate accepts them."""
+    _, path = exported
+    copy = tmp_path / "m"
+    shutil.copytree(path, copy)
+    (copy / "vocabulary.json").unlink()
+    manifest = json.loads((copy / "manifest.json").read_text())
+    del manifest["files"]["vocabulary.json"], manifest["vocabulary"]
+    (copy / "manifest.json").write_text(json.dumps(manifest))
+    assert "vocabulary.json" not in check_model_dir(copy)["files"]
+
+
 def test_denoiser_runs_a_batch_and_each_item_equals_its_own_call(exported):
     ckpt, path = exported
     _, dcfg = _torch_step(ckpt)
@@ -101,6 +150,8 @@ def test_denoiser_runs_a_batch_and_each_item_equals_its_own_call(exported):
 def test_reexport_returns_the_same_version_and_never_overwrites(exported, tmp_path):
     ckpt, path = exported
     assert export_model(ckpt, path.parent) == path
+    # a fresh export elsewhere (vocabulary embeddings included) names the very same version
+    assert export_model(ckpt, tmp_path / "again").name == path.name
     other = tmp_path / "models"
     shutil.copytree(path, other / path.name)
     (other / path.name / "stats.json").write_text("{}\n")
