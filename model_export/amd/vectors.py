@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .core import noise, sampler, timeline
+from .core.beats import write_beat_vectors
 from .core.features import canonicalize, features_to_joints, joints_to_features
 from .core.rotation import rotate_y
 from .core.skeleton import PARENTS, Skeleton
@@ -507,6 +508,7 @@ def write_contract_vectors(out: Path) -> list[Path]:
         path.write_text(json.dumps(doc, separators=(",", ":")) + "\n")
         written.append(path)
     written.append(write_spec_vectors(out))
+    written.append(write_beat_vectors(out))  # beats.json
     return written
 
 
