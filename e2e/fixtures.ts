@@ -1,5 +1,7 @@
 // Page objects, handed to the journeys as fixtures: `test('…', async ({ studio }) => …)`.
-import { expect, test as base, type Locator, type Page } from '@playwright/test';
+import { readFileSync } from 'node:fs';
+import { readFile } from 'node:fs/promises';
+import { expect, test as base, type Browser, type Download, type Locator, type Page } from '@playwright/test';
 
 /** The studio's test hook (web/src/testHook.ts). */
 interface AmdTestHook {
@@ -7,6 +9,12 @@ interface AmdTestHook {
   playing(): boolean;
   joints(): number[];
   nFrames(): number;
+  clipJoints(): number[];
+  timeline(): { blocks: { prompt: string; durationS: number; seed: number }[]; modes: string[] };
+  generating(): boolean;
+  events(): { kind: 'segment' | 'done'; blocks: [number, number]; frames: number; at: number }[];
+  atSegments(): { playing: boolean; frame: number; nFrames: number }[];
+  exportPose(): number[];
 }
 declare global {
   interface Window {
@@ -31,9 +39,22 @@ export interface CanvasPixels {
 const SOFTWARE_COMPOSITING_NOTE =
   /^\[\.WebGL-0x[0-9a-f]+\]GL Driver Message \(OpenGL, Performance, [A-Z_]+, High\): GPU stall due to ReadPixels/;
 
+// Generation on this 2-core machine, model download included: generous, the journeys wait on events.
+const GENERATION_TIMEOUT_MS = 90_000;
+
+/** limits.json: the same file the studio and the backend read (no limit as a literal in a journey). */
+export const LIMITS = JSON.parse(readFileSync(new URL('../limits.json', import.meta.url), 'utf8')) as {
+  prompt: { max_code_points: number };
+  blocks: { max: number };
+  share_fragment_bytes: { encoded: number };
+  motion: { precision_m: number };
+};
+
 export class StudioPage {
   /** Console errors and warnings (but the note above) and uncaught page errors, in order. */
   readonly problems: string[] = [];
+  /** Content-Security-Policy violations the page reported (securitypolicyviolation events). */
+  readonly cspViolations: string[] = [];
   readonly take: Locator;
   readonly playToggle: Locator;
   readonly scrub: Locator;
@@ -41,6 +62,14 @@ export class StudioPage {
   readonly caption: Locator;
   readonly canvas: Locator;
   readonly credits: Locator;
+  readonly addPrompt: Locator;
+  readonly generateButton: Locator;
+  readonly statusLine: Locator;
+  readonly modelError: Locator;
+  readonly studioMessage: Locator;
+  readonly shareButton: Locator;
+  readonly undo: Locator;
+  private readonly setup: Promise<unknown>;
 
   constructor(readonly page: Page) {
     page.on('console', (message) => {
@@ -50,6 +79,15 @@ export class StudioPage {
       }
     });
     page.on('pageerror', (error) => this.problems.push(`page error: ${error.message}`));
+    this.setup = Promise.all([
+      page.exposeFunction('__amdCsp', (text: string) => this.cspViolations.push(text)),
+      page.addInitScript(() => {
+        document.addEventListener('securitypolicyviolation', (e) => {
+          const report = (window as unknown as { __amdCsp?: (t: string) => void }).__amdCsp;
+          report?.(`${e.violatedDirective} ${e.blockedURI}`);
+        });
+      }),
+    ]);
     this.take = page.getByRole('combobox', { name: 'Take' });
     this.playToggle = page.getByRole('button', { name: /^(Play|Pause)$/ });
     this.scrub = page.getByRole('slider', { name: 'Scrub' });
@@ -57,15 +95,77 @@ export class StudioPage {
     this.caption = page.getByTestId('caption');
     this.canvas = page.locator('.viewer canvas');
     this.credits = page.getByRole('contentinfo');
+    this.addPrompt = page.getByRole('button', { name: 'Add prompt' });
+    this.generateButton = page.getByRole('button', { name: 'Generate', exact: true });
+    this.statusLine = page.getByTestId('status-line');
+    this.modelError = page.getByTestId('model-error');
+    this.studioMessage = page.getByTestId('studio-message');
+    this.shareButton = page.getByRole('button', { name: 'Share', exact: true });
+    this.undo = page.getByRole('button', { name: 'Undo', exact: true });
   }
 
-  /** Opens the studio and waits until a take is loaded into the viewer. */
-  async open(): Promise<void> {
-    await this.page.goto('/');
+  /** Opens the studio (or a link into it) and waits until something is loaded into the viewer. */
+  async open(path = '/'): Promise<void> {
+    await this.setup;
+    await this.page.goto(path);
     await expect(this.canvas).toBeVisible();
     await this.page.waitForFunction(() => (window.__amd?.nFrames() ?? 0) > 0);
   }
 
+  prompt(n: number): Locator {
+    return this.page.getByRole('textbox', { name: `Prompt ${n}`, exact: true });
+  }
+  seam(n: number): Locator {
+    return this.page.getByRole('combobox', { name: `Transition ${n} to ${n + 1}` });
+  }
+  block(n: number): Locator {
+    return this.page.getByTestId(`block-${n}`);
+  }
+  reroll(n: number): Locator {
+    return this.page.getByRole('button', { name: `Re-roll block ${n}` });
+  }
+  durationReadout(n: number): Locator {
+    return this.page.getByTestId(`duration-readout-${n}`);
+  }
+
+  /** Adds one block per prompt and waits until each has the duration network's suggestion. */
+  async buildTimeline(prompts: readonly string[]): Promise<void> {
+    for (const [i, text] of prompts.entries()) {
+      await this.addPrompt.click();
+      await this.prompt(i + 1).fill(text);
+    }
+    await this.waitForModel();
+    for (let n = 1; n <= prompts.length; n++) {
+      await expect(this.durationReadout(n)).toContainText('(suggested)', { timeout: GENERATION_TIMEOUT_MS });
+    }
+  }
+
+  async waitForModel(): Promise<void> {
+    await expect(this.generateButton).toBeEnabled({ timeout: GENERATION_TIMEOUT_MS });
+  }
+
+  /** Clicks Generate (or runs `start`) and waits until a new clip is complete; returns its joints. */
+  async generate(start: () => Promise<void> = () => this.generateButton.click()): Promise<number[]> {
+    const done = await this.doneCount();
+    await start();
+    await this.page.waitForFunction(
+      (before) => (window.__amd?.events().filter((e) => e.kind === 'done').length ?? 0) > before,
+      done,
+      { timeout: GENERATION_TIMEOUT_MS },
+    );
+    await expect(this.statusLine).toHaveText(/ s of motion in [\d.]+ s \((browser|server), \d+ threads?\)/);
+    return this.clipJoints();
+  }
+
+  doneCount(): Promise<number> {
+    return this.page.evaluate(() => window.__amd?.events().filter((e) => e.kind === 'done').length ?? 0);
+  }
+  events(): Promise<ReturnType<AmdTestHook['events']>> {
+    return this.page.evaluate(() => window.__amd?.events() ?? []);
+  }
+  atSegments(): Promise<ReturnType<AmdTestHook['atSegments']>> {
+    return this.page.evaluate(() => window.__amd?.atSegments() ?? []);
+  }
   frame(): Promise<number> {
     return this.page.evaluate(() => window.__amd?.frame() ?? -1);
   }
@@ -77,6 +177,30 @@ export class StudioPage {
   }
   joints(): Promise<number[]> {
     return this.page.evaluate(() => window.__amd?.joints() ?? []);
+  }
+  clipJoints(): Promise<number[]> {
+    return this.page.evaluate(() => window.__amd?.clipJoints() ?? []);
+  }
+  exportPose(): Promise<number[]> {
+    return this.page.evaluate(() => window.__amd?.exportPose() ?? []);
+  }
+  timeline(): Promise<ReturnType<AmdTestHook['timeline']>> {
+    return this.page.evaluate(() => window.__amd?.timeline() ?? { blocks: [], modes: [] });
+  }
+
+  /** Clicks `button` and returns the file it downloads. */
+  async download(button: Locator): Promise<{ name: string; bytes: Buffer }> {
+    const [file]: [Download, void] = await Promise.all([this.page.waitForEvent('download'), button.click()]);
+    const path = await file.path();
+    return { name: file.suggestedFilename(), bytes: await readFile(path) };
+  }
+
+  /** Shares the timeline and returns the fragment link. */
+  async share(): Promise<string> {
+    await this.shareButton.click();
+    const link = this.page.getByRole('textbox', { name: 'Share link' });
+    await expect(link).toHaveValue(/#s=1\./);
+    return link.inputValue();
   }
 
   /** Takes focus off the controls, so that keys go to the page's shortcuts. */
@@ -116,6 +240,20 @@ export class StudioPage {
       };
     }, Array.from(png));
   }
+}
+
+/** Largest absolute difference between two equally long arrays (metres, for joints). */
+export function maxAbsDiff(a: readonly number[], b: readonly number[]): number {
+  expect(a.length).toBe(b.length);
+  let worst = 0;
+  for (let i = 0; i < a.length; i++) worst = Math.max(worst, Math.abs(a[i] - b[i]));
+  return worst;
+}
+
+/** A second, fresh browser context (no storage, no cache): "a fresh browser". */
+export async function freshStudio(browser: Browser, baseURL: string | undefined): Promise<StudioPage> {
+  const context = await browser.newContext({ viewport: { width: 1280, height: 720 }, baseURL });
+  return new StudioPage(await context.newPage());
 }
 
 export const test = base.extend<{ studio: StudioPage }>({

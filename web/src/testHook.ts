@@ -1,5 +1,7 @@
 // Test hook for the Playwright journeys (e2e/): `window.__amd` reads the playback and generation state
 // without scraping the DOM or the canvas. Read-only; the app never calls it.
+import type { Skeleton } from './core/skeleton';
+import { poseJoints, solvePose } from './io/skeletonPose';
 import type { SessionEvent, GenerationSession } from './timeline/session';
 import type { TimelineStore } from './timeline/store';
 import type { Viewer } from './viewer/Viewer';
@@ -20,6 +22,11 @@ export interface AmdTestHook {
   events(): SessionEvent[];
   /** The playhead's state (playing, frame, nFrames) each time a segment arrived, before it was applied. */
   atSegments(): { playing: boolean; frame: number; nFrames: number }[];
+  /**
+   * The clip's joints as the exports can hold them: the pose solved on the skeleton file's bones
+   * (io/skeletonPose), which a BVH or GLB of the clip must reproduce.
+   */
+  exportPose(): number[];
 }
 
 declare global {
@@ -33,6 +40,7 @@ export function installTestHook(
   viewer: Viewer,
   store: TimelineStore,
   session: GenerationSession,
+  skeleton: Skeleton,
 ): () => void {
   const atSegments: { playing: boolean; frame: number; nFrames: number }[] = [];
   const off = session.onClip((u) => {
@@ -50,6 +58,12 @@ export function installTestHook(
     generating: () => session.getSnapshot().generating,
     events: () => [...session.events],
     atSegments: () => [...atSegments],
+    exportPose: () => {
+      const clip = session.getSnapshot().clip;
+      return clip === null
+        ? []
+        : Array.from(poseJoints(solvePose(clip.joints, clip.frames, skeleton), skeleton));
+    },
   };
   window.__amd = hook;
   return () => {

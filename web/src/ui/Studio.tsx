@@ -136,8 +136,8 @@ export function Studio({ data, store, session, startMessage }: Props) {
 
   // Before the viewer's own listener below, so that it sees each segment before the view does.
   useEffect(
-    () => (viewer === null ? undefined : installTestHook(viewer, store, session)),
-    [viewer, store, session],
+    () => (viewer === null ? undefined : installTestHook(viewer, store, session, skeleton)),
+    [viewer, store, session, skeleton],
   );
 
   // Streamed segments and finished clips go straight to the viewer.
