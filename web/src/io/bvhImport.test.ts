@@ -248,6 +248,14 @@ describe('importBvh refuses bad files with a message naming the cause', { timeou
     );
   });
 
+  it('reads a file with a byte-order mark and CRLF line ends as the same file', () => {
+    const text = good();
+    const crlf = `\uFEFF${text.replaceAll('\n', '\r\n')}`;
+    expect(importBvh(crlf, '05_03.bvh', skeleton).joints).toEqual(
+      importBvh(text, '05_03.bvh', skeleton).joints,
+    );
+  });
+
   it('a file whose legs fit no unit', () => {
     const text = scaleBvh(renameJoints(good(), CGSPEED_TO_MIXAMO), 1000);
     expect(() => importBvh(text, 'huge.bvh', skeleton)).toThrow(/cannot tell the units/);

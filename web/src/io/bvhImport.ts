@@ -245,7 +245,8 @@ export function parseBvh(text: string, fileName: string): BvhMotion {
       'too_large',
     );
   }
-  const lines = text.split(LINE_BREAK);
+  // A byte-order mark (Windows tools write one) is not part of the text; the corpus files have none.
+  const lines = (text.startsWith('\uFEFF') ? text.slice(1) : text).split(LINE_BREAK);
   if (lines.length > 0 && lines[lines.length - 1] === '' && LINE_BREAK.test(text.slice(-2))) lines.pop();
   const motionAt = lines.findIndex((l) => l.trim().toUpperCase() === 'MOTION');
   if (motionAt < 0) throw corrupt(fileName, 'no MOTION section (is this a BVH file?)');
