@@ -22,9 +22,11 @@ from starlette.types import Scope
 
 from .clips import SqliteClipRepository
 from .errors import PROBLEM_MEDIA_TYPE, install_error_handlers
+from .generation import Generator
 from .limits import load_limits
 from .middleware import CSP, SECURITY_HEADERS, ContractMiddleware
-from .model_files import ModelFiles, default_model_dir
+from .model_files import ModelFiles, ModelRefused, default_model_dir
+from .music import MusicAnalyzer
 from .pool import WorkPool
 from .ratelimit import RateLimiter
 from .routes import build_router
@@ -40,6 +42,7 @@ mimetypes.add_type("text/javascript", ".mjs")
 TELEMETRY_OFF: TelemetryConfig = {"tracing": False, "metrics": False, "logs": False, "auto_configure": False}
 
 
+LOOPBACK = "127.0.0.1"
 API_PATHS = ("/api", "/c", "/models", "/openapi.json")
 
 
@@ -85,14 +88,22 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         raise FileNotFoundError(f"{static}/index.html not found: build the studio first (npm run build:web)")
     if settings.db_path.resolve().is_relative_to(static.resolve()):
         raise ValueError(f"the clip store {settings.db_path} lies inside the served folder {static}: move it")
+    if settings.test_hooks and settings.host != LOOPBACK:
+        raise ValueError(f"AMD_TEST_HOOKS is set: the server binds only {LOOPBACK}, not {settings.host}")
     limits = load_limits(settings.limits_path)
     unknown = set(settings.rate_quota) - set(limits.rate_per_ip.quota)
     if unknown:
         raise ValueError(f"rate quota for unknown buckets {sorted(unknown)}; known: {sorted(limits.rate_per_ip.quota)}")
     # The model first: a refused model must stop the start before anything is opened or bound.
     model = ModelFiles(settings.model_dir or default_model_dir())
+    try:
+        generator = Generator(model.model_dir)  # ONNX sessions and the text encoder, once; one thread each
+    except ValueError as e:  # amd.generate's GenerationError
+        raise ModelRefused(f"model {model.model_dir} refused: {e}") from e
     repo = SqliteClipRepository(settings.db_path, limits.clip_id)  # refuses to start on bad pragmas or damage
 
+    music = MusicAnalyzer(limits, settings.test_hooks)
+    music.start()  # the fork server warms librosa up while the server starts serving
     workers = settings.pool_workers or limits.pool.workers_per_cpu * len(os.sched_getaffinity(0))
     pool = WorkPool(workers, workers * limits.pool.queue_per_worker)
 
@@ -117,6 +128,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.repo = repo
     app.state.model = model
     app.state.pool = pool
+    app.state.music = music
+    app.state.generator = generator
     app.state.limiter = RateLimiter(
         {**limits.rate_per_ip.quota, **settings.rate_quota},
         limits.rate_per_ip.window_s,
@@ -131,6 +144,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             allow_headers=["Content-Type"],
         )
     app.add_middleware(ContractMiddleware, texts=texts)  # outermost: sees every response
-    app.include_router(build_router(limits, texts, static / "index.html", model))
+    app.include_router(build_router(limits, texts, static / "index.html", model, generator, settings.test_hooks))
     app.router.routes.append(StudioFiles("/", app=StaticFiles(directory=static, html=True), name="studio"))
     return app

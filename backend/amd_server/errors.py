@@ -86,7 +86,11 @@ def problem_texts(limits: Limits) -> dict[str, ProblemText]:
         "unsupported_media": ProblemText(
             415,
             "Unsupported media type",
-            "JSON endpoints accept only Content-Type application/json (UTF-8).",
+            "JSON endpoints accept only Content-Type application/json (UTF-8). Music uploads are raw bytes "
+            "(application/octet-stream or audio/*): WAV (PCM 16/24/32-bit or float), FLAC, Ogg (Vorbis, Opus) or "
+            f"MP3, {limits.audio_formats.channels.min}-{limits.audio_formats.channels.max} channels, "
+            f"{limits.audio_formats.sample_rate_hz.min // 1000}-{limits.audio_formats.sample_rate_hz.max // 1000} "
+            "kHz, recognised from the bytes.",
         ),
         "rate_limited": ProblemText(
             429,
@@ -100,6 +104,15 @@ def problem_texts(limits: Limits) -> dict[str, ProblemText]:
             f"the last one of {', '.join(clip_id.last_chars)}.",
         ),
         "clip_not_found": ProblemText(404, "No such clip", "No clip is stored under this id."),
+        "audio_too_long": ProblemText(
+            422, "The track is too long", f"Tracks may decode to at most {limits.audio_decoded_s} seconds."
+        ),
+        "decode_failed": ProblemText(
+            422, "The track could not be decoded", "The file is damaged or not what it claims."
+        ),
+        "decode_timeout": ProblemText(
+            422, "Decoding took too long", f"Decoding and analysis may take at most {limits.decode.deadline_s} seconds."
+        ),
         "not_found": ProblemText(404, "Not found", "Nothing is served at this path."),
         "method_not_allowed": ProblemText(
             405, "Method not allowed", "This path does not accept this method; see the Allow header."
@@ -107,6 +120,15 @@ def problem_texts(limits: Limits) -> dict[str, ProblemText]:
         "bad_request": ProblemText(400, "Bad request", "The request could not be read."),
         "model_mismatch": ProblemText(
             409, "Another model version", "The spec names a model version other than the one this server runs."
+        ),
+        "j_too_long": ProblemText(
+            422,
+            "A joined seam is too long for the model",
+            "A J seam generates its blocks as one; their durations together pass the model's maximum length "
+            "(GET /api/models: manifest.denoiser.max_frames). Shorten them or use another mode.",
+        ),
+        "invalid_spec": ProblemText(
+            422, "The model cannot generate this timeline", "A block's length does not fit the model's frame grid."
         ),
         "queue_full": ProblemText(
             503, "The server is busy", "Every worker is busy and the queue is full; retry after Retry-After seconds."

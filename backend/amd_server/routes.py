@@ -8,7 +8,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Annotated, Any, Literal, TypeVar
 
-from fastapi import APIRouter, Depends, Response, status
+from fastapi import APIRouter, Depends, Request, Response, status
 from fastapi.responses import FileResponse, HTMLResponse
 from pydantic import BaseModel, Field
 from starlette.concurrency import run_in_threadpool
@@ -16,12 +16,15 @@ from starlette.convertors import Convertor, register_url_convertor
 
 from .body import JSON_MEDIA_TYPE, JsonBody, json_body
 from .clips import ClipRepository, StorageUnavailable
-from .deps import get_repo, rate_limited
+from .deps import get_repo, pool_place, rate_limited
 from .errors import ApiError, ProblemText, problem_responses
+from .generation import GeneratedClip, Generator
 from .ids import ClipIdFormat
 from .limits import Limits
 from .model_files import IMMUTABLE, ModelFiles
-from .spec import SpecModels, validate_clip
+from .music import AUDIO_MEDIA_TYPES, MusicAnalysis, MusicAnalyzer, read_upload, require_audio
+from .pool import Ticket, WorkPool
+from .spec import SpecModels, validate_clip, validate_spec
 
 T = TypeVar("T")
 STORAGE_RETRY_AFTER_S = 1
@@ -75,10 +78,18 @@ async def _in_store(fn: Callable[..., T], *args: object) -> T:
         raise ApiError("storage_unavailable", retry_after_s=STORAGE_RETRY_AFTER_S) from e
 
 
-def build_router(limits: Limits, texts: Mapping[str, ProblemText], index_html: Path, model: ModelFiles) -> APIRouter:
+def build_router(
+    limits: Limits,
+    texts: Mapping[str, ProblemText],
+    index_html: Path,
+    model: ModelFiles,
+    generator: Generator,
+    test_hooks: bool,
+) -> APIRouter:
     models = SpecModels(limits)
     id_format = ClipIdFormat(limits.clip_id)
     clip_body = json_body(limits.clip_body_bytes, limits.json_max_depth)
+    spec_body = json_body(limits.json_body_bytes, limits.json_max_depth)
     router = APIRouter()
 
     def problems(*codes: str) -> dict[int | str, dict]:
@@ -181,5 +192,82 @@ def build_router(limits: Limits, texts: Mapping[str, ProblemText], index_html: P
         if not id_format.matches(clip_id):
             raise ApiError("invalid_id")
         return FileResponse(index_html, media_type="text/html")
+
+    @router.post(
+        "/api/generate",
+        response_class=Response,
+        responses={
+            status.HTTP_200_OK: {"model": GeneratedClip, "description": "The clip of the spec"},
+            **problems(
+                "bad_request",
+                "invalid_json",
+                "body_too_large",
+                "unsupported_media",
+                "validation_failed",
+                "model_mismatch",
+                "j_too_long",
+                "invalid_spec",
+                "rate_limited",
+                "queue_full",
+                "shutting_down",
+            ),
+        },
+        openapi_extra={
+            "requestBody": {
+                "required": True,
+                "content": {JSON_MEDIA_TYPE: {"schema": {"$ref": "#/components/schemas/Spec"}}},
+            }
+        },
+    )
+    async def generate(
+        _: Annotated[None, Depends(rate_limited("generate"))],
+        place: Annotated[Ticket, Depends(pool_place)],
+        body: Annotated[JsonBody, Depends(spec_body)],
+        request: Request,
+    ) -> Response:
+        """Generates the clip of a timeline spec with the loaded model: the same clip as the studio's."""
+        violations = await run_in_threadpool(validate_spec, body.doc, limits)
+        if violations:
+            raise ApiError("validation_failed", errors=violations)
+        if body.doc["model"] != generator.version:
+            raise ApiError("model_mismatch")
+        pool: WorkPool = request.app.state.pool
+        return Response(await pool.run(place, generator.generate_json, body.doc), media_type=JSON_MEDIA_TYPE)
+
+    @router.post(
+        "/api/music/analyze",
+        responses=problems(
+            "bad_request",
+            "body_too_large",
+            "unsupported_media",
+            "audio_too_long",
+            "decode_failed",
+            "decode_timeout",
+            "rate_limited",
+            "queue_full",
+            "shutting_down",
+        ),
+        openapi_extra={
+            "requestBody": {
+                "required": True,
+                "description": "The track's bytes as they are (no multipart): WAV, FLAC, Ogg or MP3",
+                "content": {
+                    media: {"schema": {"type": "string", "format": "binary"}}
+                    for media in (*AUDIO_MEDIA_TYPES, "audio/*")
+                },
+            }
+        },
+    )
+    async def analyze_music(
+        request: Request,
+        _: Annotated[None, Depends(rate_limited("analyze"))],
+        __: Annotated[None, Depends(require_audio)],
+        place: Annotated[Ticket, Depends(pool_place)],
+    ) -> MusicAnalysis:
+        """Tempo, beat and downbeat times and onset strength at the motion's frame rate, from an uploaded track."""
+        data, container = await read_upload(request, limits.audio_upload_bytes, test_hooks)
+        music: MusicAnalyzer = request.app.state.music
+        pool: WorkPool = request.app.state.pool
+        return MusicAnalysis.model_validate(await pool.run(place, music.analyze, data, container))
 
     return router

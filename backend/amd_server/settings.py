@@ -47,6 +47,8 @@ class Settings:
     rate_quota: Mapping[str, int] = field(default_factory=_env_quota)
     cors_origins: tuple[str, ...] = field(default_factory=_env_origins)
     model_dir: Path | None = field(default_factory=lambda: _env_optional_path("AMD_MODEL_DIR"))
+    # RELIABILITY.md U7: decoders that hang or over-allocate on request; only on loopback (create_app checks)
+    test_hooks: bool = field(default_factory=lambda: os.environ.get("AMD_TEST_HOOKS") == "1")
     pool_workers: int | None = None  # None: limits.json's workers per CPU times the CPUs this process may use
     rate_max_addresses: int = 10_000  # distinct socket addresses tracked by the rate limiter
     max_header_bytes: int = 16 * 1024  # RELIABILITY.md section 3: larger headers get h11's plain 431/400

@@ -1,5 +1,6 @@
 import { readFileSync } from 'node:fs';
 import { describe, expect, it } from 'vitest';
+import { featuresToJoints } from '../core/features';
 import { JOINT_NAMES, N_FEATURES, N_JOINTS, parseSkeleton } from '../core/skeleton';
 import { BANDAI_WALK, CGSPEED_05_03, CGSPEED_TO_MIXAMO, corpusMember, renameJoints } from './corpus.fixture';
 import { BvhImportError, importBvh, importBvh64, parseBvh } from './bvhImport';
@@ -92,6 +93,14 @@ describe('importBvh on whole corpus files (../shared/data)', { timeout: 60_000 }
       );
       expect(Math.abs(len - Math.hypot(...skeleton.offsets[j]))).toBeLessThan(1e-5);
     }
+  });
+
+  it('gives features that featuresToJoints turns back into its joints within 1 mm (the studio recovery)', () => {
+    const out = importBvh(corpusMember(...BANDAI_WALK), 'dataset-1_walk_normal_001.bvh', skeleton);
+    const back = featuresToJoints(out.features, out.featureFrames, skeleton);
+    let worst = 0;
+    for (let i = 0; i < back.length; i++) worst = Math.max(worst, Math.abs(back[i] - out.joints[i]));
+    expect(worst).toBeLessThan(1e-3);
   });
 
   it('reads cgspeed 05_03: T-pose dropped, true 120 fps, CMU units', () => {
