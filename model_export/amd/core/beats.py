@@ -301,6 +301,7 @@ def _music_case(name: str, beat_times, onset, n_frames: int, downbeats=None) -> 
         "onset_strength": onset.tolist(),
         "n_frames": n_frames,
         "beats": _r(s.beats),
+        "tempo_bpm": round(s.tempo_bpm, VECTORS_DECIMALS),
         "channels": _r(s.channels),
         "mask": _r(s.mask),
     }
