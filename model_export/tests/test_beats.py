@@ -130,6 +130,33 @@ def test_real_style_track_is_seeded_and_near_its_tempo() -> None:
     assert np.all(s.mask == 1.0)
 
 
+def test_controls_differ_from_the_music_only_where_they_should() -> None:
+    track = beats.real_style_track(120.0, 240, seed=5)
+    music = track.signal()
+    c = beats.control_signals(music, seed=1)
+    assert tuple(c) == beats.CONDITIONS and c["music"] is music
+    assert np.all(c["masked"].channels == 0.0) and np.all(c["masked"].mask == 0.0)
+    np.testing.assert_array_equal(c["random"].channels[:, 3], music.channels[:, 3])  # same accents
+    assert c["random"].tempo_bpm == pytest.approx(music.tempo_bpm, rel=0.15)
+    assert not np.allclose(c["random"].channels[:, :3], music.channels[:, :3])
+    with pytest.raises(ValueError):
+        beats.control_signals(beats.music_beat_signal([], np.zeros(10), 10), seed=1)
+
+
+def test_beat_alignment_scores_clips_against_the_music_beats() -> None:
+    period = 16.0
+    clip = beats._synthetic_dance(n=200, period=period)  # kinematic beats at 8 + 16 k
+    on = np.arange(8.0, 200.0, 16.0)
+    off = on + 8.0  # half a period away: exp(-64 / 18)
+    r = beats.beat_alignment([clip, clip], [on, on])
+    assert r == {"bas": pytest.approx(1.0), "ci95": pytest.approx(0.0), "n": 2.0}
+    r = beats.beat_alignment([clip, clip], [on, off])
+    assert r["bas"] == pytest.approx((1.0 + np.exp(-64 / 18)) / 2)
+    assert r["ci95"] > 0
+    with pytest.raises(ValueError):
+        beats.beat_alignment([clip], [on, off])
+
+
 def test_vectors_file_is_what_the_reference_writes() -> None:
     doc = json.loads(TESTDATA.read_text())
     assert doc == json.loads(json.dumps(beats.vectors_doc()))
@@ -156,3 +183,9 @@ def test_a_cmu_dance_take_has_beats_at_a_plausible_tempo() -> None:
     env = beats.gaussian_smooth(beats.motion_energy(clip), beats.ENVELOPE_SIGMA_FRAMES)
     minima = argrelextrema(env[:-1], np.less)[0]
     np.testing.assert_array_equal(minima, s.beats)
+    # The random control of this take scores near chance against the take's own beats (1 by construction).
+    rand = [beats.control_signals(s, seed)["random"].beats for seed in range(10)]
+    chance = beats.beat_alignment([clip] * 10, rand)
+    print(f"cmu-dance/60_10 against random tracks of its tempo: BAS {chance['bas']:.3f} ± {chance['ci95']:.3f}")
+    assert beats.beat_alignment([clip], [s.beats])["bas"] == pytest.approx(1.0)
+    assert chance["bas"] + chance["ci95"] < 0.5

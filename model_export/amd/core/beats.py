@@ -58,6 +58,13 @@ THE CONTRACT
 6. Synthetic tracks for the tests and the evaluation (`click_track`, `real_style_track`): the analysis a
    perfect beat tracker would return for a click track at a fixed tempo, and for a track with tempo drift,
    swing, accented downbeats and onset noise; see their docstrings.
+7. Evaluation conditions (`control_signals`, issue 7's Beat Align Score against two controls): for one music
+   signal (a track's, or a held-out dance take's own motion signal) the slot is fed three ways: "music" (the
+   signal itself), "masked" (all channels 0, mask 0: the text-only model) and "random" (beats from
+   `random_beat_frames` at the music's tempo, the music's accent channel unchanged, so only the beat times
+   differ). Every condition is scored against the *music's* beats (`beat_alignment`: Bailando's BA per
+   clip, `amd.eval.metrics.beat_align_score`, then `mean_ci95` over clips): a model that follows its slot
+   scores high with "music" and near chance with "random".
 
 Outputs are float64; the port agrees to the tolerance written in testdata/beats.json (libm's sin, cos and exp
 may differ in the last bit between numpy and JavaScript).
@@ -229,6 +236,33 @@ def random_beat_track(tempo: float, n_frames: int, seed: int, envelope: ArrayLik
     beats = random_beat_frames(tempo, n_frames, seed)
     onset = click_energy(beats, n_frames) if envelope is None else envelope
     return music_beat_signal(beats / FPS, onset, n_frames)
+
+
+# ----------------------------------------------------------------------------- evaluation conditions (rule 7)
+
+CONDITIONS = ("music", "masked", "random")
+
+
+def control_signals(music: BeatSignal, seed: int) -> dict[str, BeatSignal]:
+    """Rule 7: the music signal and its two controls, keyed by CONDITIONS. music needs a tempo (mask 1)."""
+    n = len(music.mask)
+    if music.tempo_bpm <= 0:
+        raise ValueError("the music signal has no tempo (fewer than 2 beats): no random control can match it")
+    masked = BeatSignal(np.zeros((n, N_CHANNELS)), np.zeros(n), np.zeros(0))
+    random = beat_channels(random_beat_frames(music.tempo_bpm, n, seed), music.channels[:, 3], n)
+    return {"music": music, "masked": masked, "random": random}
+
+
+def beat_alignment(clips: list[ArrayLike], music_beats: list[ArrayLike]) -> dict[str, float]:
+    """Rule 7: Bailando's Beat Align Score of each clip's kinematic beats against its music beats (frames),
+    as {"bas": mean, "ci95": 95% half-width over clips, "n": clips}."""
+    from amd.eval.metrics import beat_align_score, kinematic_beats, mean_ci95
+
+    if len(clips) != len(music_beats) or not clips:
+        raise ValueError(f"need one music beat list per clip, got {len(clips)} clips, {len(music_beats)} lists")
+    scores = [beat_align_score(mb, kinematic_beats(c)) for c, mb in zip(clips, music_beats, strict=True)]
+    mean, half = mean_ci95(scores)
+    return {"bas": mean, "ci95": half, "n": float(len(scores))}
 
 
 # ----------------------------------------------------------------------------- synthetic tracks (rule 6)
