@@ -622,6 +622,13 @@ def render_markdown(result: dict, timing: dict, data: EvalData, cs: CompoundSet)
         f"{timing['segment_passes']} sampler passes in {timing['generation_seconds']:.0f} s.",
         "",
     ]
+    lines += [
+        f"Regenerate: `amd evaluate --model models/{mdl['version']} --repeats {rep['metrics']} --mm-repeats "
+        f"{rep['multimodality']} --single-items {rep['single_items']} --compound-items {rep['compound_items']} "
+        f"--mm-prompts {rep['mm_prompts']} --mm-compound-prompts {rep['mm_compound_prompts']} --seed {rep['seed']}` "
+        "(the evaluator is retrained from amd/eval/evaluator.json when absent: same config, same weights).",
+        "",
+    ]
     if evl.get("test"):
         t = evl["test"]
         rp = " / ".join(f"{t[f'r_precision_top{k}']:.3f}" for k in (1, 2, 3) if f"r_precision_top{k}" in t) or "n/a"
