@@ -51,7 +51,7 @@ interface MeshData {
 function addBox(mesh: MeshData, a: Vec, b: Vec, w: number, joint: number): void {
   const d: Vec = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
   const len = Math.hypot(...d);
-  if (len < 1e-6) return;
+  if (len < 1e-9) return; // a zero-length bone has no box
   const ax: Vec = [d[0] / len, d[1] / len, d[2] / len];
   // Two axes across the bone: start from the world axis least aligned with it.
   const ref: Vec = Math.abs(ax[1]) < 0.9 ? [0, 1, 0] : [0, 0, 1];
