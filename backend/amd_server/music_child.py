@@ -36,11 +36,11 @@ N_FFT = 2048
 N_MELS = 128
 OUTPUT_FPS = 20
 CHUNK_FRAMES = 3600  # 60 s of frames per STFT chunk
-READ_BLOCK = 65_536  # decoded frames per read
+READ_BLOCK = 32_768  # decoded frames per read
 BEATS_PER_BAR = 4
 EDGE_SUPPORT = 0.5  # an extrapolated beat needs half the median onset strength of the tracked beats
 EDGE_SNAP = 2  # frames either side of the extrapolated position searched for the onset peak
-IBI_TOLERANCE = 0.2  # inter-beat intervals within 20 % of the median define the tempo
+IBI_TOLERANCE = 0.25  # inter-beat intervals within 25 % of the median define the tempo
 ROUND_S = 4  # 0.1 ms
 ROUND_ONSET = 4
 

@@ -25,7 +25,7 @@ from multiprocessing.connection import Connection  # noqa: E402
 from amd_server.music_child import child_main, warm_up  # noqa: E402
 
 PR_SET_PDEATHSIG = 1
-MAX_MESSAGE = 65_536
+MAX_MESSAGE = 16_384  # the rules JSON of one request
 
 
 def _die_with_parent() -> None:

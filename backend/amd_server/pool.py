@@ -24,7 +24,7 @@ from typing import Any, TypeVar
 from .errors import ApiError
 
 T = TypeVar("T")
-_EWMA = 0.2  # weight of the newest job in the running mean of job durations, for Retry-After
+_EWMA = 0.25  # weight of the newest job in the running mean of job durations, for Retry-After
 
 
 class Ticket:

@@ -159,6 +159,8 @@ def test_openapi_documents_every_status_of_every_operation(openapi):
         ("/api/limits", "get"): {"200", "500"},
         ("/api/models", "get"): {"200", "500"},
         ("/models/{version}/{name}", "get"): {"200", "404", "500"},
+        ("/api/generate", "post"): {"200", "400", "409", "413", "415", "422", "429", "500", "503"},
+        ("/api/music/analyze", "post"): {"200", "400", "413", "415", "422", "429", "500", "503"},
         ("/api/clips", "post"): {"201", "400", "413", "415", "422", "429", "500", "503"},
         ("/api/clips/{clip_id}", "get"): {"200", "400", "404", "429", "500", "503"},
         ("/c/{clip_id}", "get"): {"200", "400", "500"},
