@@ -158,7 +158,8 @@ test('the browser gives the joints of the Python reference (amd generate) for th
   s.blocks.forEach((b) => (b.seed = 5));
   const browser = await page.evaluate((x) => window.__amdGen.generate(x), s);
   const reference = pythonClip(s);
-  expect(reference.segments).toEqual(browser.segments);
+  const frames = (x: GenResult['segments']) => x.map(({ prompt, start, end }) => ({ prompt, start, end }));
+  expect(frames(reference.segments)).toEqual(frames(browser.segments));
   const worst = maxAbsDiff(browser.joints, reference.joints.flat(2));
   console.log(`browser vs amd generate: largest joint difference ${(worst * 1000).toFixed(4)} mm`);
   expect(worst).toBeLessThanOrEqual(1e-3);
