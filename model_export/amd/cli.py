@@ -93,6 +93,12 @@ def _bench_sampler(args: argparse.Namespace) -> int:
     return main_bench_sampler(args)
 
 
+def _vocabulary(args: argparse.Namespace) -> int:
+    from .eval.vocabulary_eval import main_vocabulary
+
+    return main_vocabulary(args)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="amd", description="AMD Studio: mocap -> features -> model -> studio")
     sub = p.add_subparsers(dest="command", required=True)
@@ -166,6 +172,18 @@ def main(argv: list[str] | None = None) -> int:
     sb.add_argument("--evaluator-config", default=None, help="evaluator config .json")
     sb.add_argument("--data-dir", default=None, help="prepared folder (default: the current prepared data)")
     sb.set_defaults(func=_bench_sampler)
+
+    sw = sub.add_parser("vocabulary", help="issue 8's measured vocabulary section: the badge and known-prompt accuracy")
+    sw.add_argument("--model", default=None, help="model folder or models root (default models/, current.json)")
+    sw.add_argument("--out", default=None, help="JSON to write (e.g. results/vocabulary.json; default: print only)")
+    sw.add_argument("--limit", type=int, default=256, help="held-out phrasings to generate, 0 = all (default 256)")
+    sw.add_argument("--seed", type=int, default=0, help="draw of the phrasings and noise seeds (default 0)")
+    sw.add_argument("--backend", choices=("auto", "ort", "torch"), default="auto", help="denoiser (default auto)")
+    sw.add_argument("--threads", type=int, default=2, help="threads / sessions (default 2)")
+    sw.add_argument("--checkpoint", default=None, help="training folder of the model, for --backend torch")
+    sw.add_argument("--evaluator-config", default=None, help="evaluator config .json (default amd/eval/evaluator.json)")
+    sw.add_argument("--data-dir", default=None, help="prepared folder (default: the current prepared data)")
+    sw.set_defaults(func=_vocabulary)
 
     sv = sub.add_parser("vectors", help="write the cross-language golden vectors")
     sv.add_argument("--out", default="testdata", help="folder (default testdata)")

@@ -4,10 +4,14 @@ The algorithm (units, conditioning, noise keys, seams, partial regeneration) is 
 `amd.core.timeline`; this module loads the ONNX files, embeds the prompts, checks the spec against limits.json
 and turns the timeline into a clip:
 
-    {"fps": 20, "joints": [T][22][3], "features": [T][263], "segments": [{"prompt", "start", "end"}],
-     "spec": spec, "timings": {"total_s", "per_segment_s": [...]}}
+    {"fps": 20, "joints": [T][22][3], "features": [T][263], "segments": [{"prompt", "start", "end",
+     "understanding"}], "spec": spec, "timings": {"total_s", "per_segment_s": [...]}}
 
 (segments in frames, end exclusive; joints in metres and features un-normalised, both rounded to CLIP_DECIMALS).
+"understanding" (issue 8) is what the model makes of the block's prompt: amd.vocabulary.understand against the
+model's vocabulary.json, from the same prompt embedding the generation uses -- {"nearest": [{"caption",
+"similarity"}], "content", "style", "similarity", "badge": known | unsure | unknown}. A model exported without
+vocabulary.json has no understanding key in its segments.
 Used by `amd generate`, the backend (`/api/generate`) and the evaluator (`ort_denoiser` batched).
 
 Errors are `GenerationError` (a ValueError) with a stable `code`: the spec codes of backend/amd_server/errors.py
@@ -21,6 +25,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 import time
 import unicodedata
 from collections.abc import Callable, Mapping, Sequence
@@ -42,12 +47,14 @@ from .core.timeline import (
     Sampling,
     generate_timeline,
     normalise,
+    plan_units,
     texts_needed,
     to_features,
 )
 from .data.corpus import REPO_ROOT
-from .export import check_model_dir
+from .export import VOCABULARY_FILE, check_model_dir
 from .text_encoder import TextEncoder
+from .vocabulary import bank_array, understand
 
 __all__ = [
     "GenerationError",
@@ -58,6 +65,8 @@ __all__ = [
     "load_models",
     "ort_denoiser",
     "suggest_durations",
+    "understand_prompts",
+    "unknown_warning",
 ]
 
 LIMITS_PATH = REPO_ROOT / "limits.json"
@@ -185,6 +194,8 @@ class Models:
     shape: ModelShape
     sampling: Sampling
     n_music: int
+    vocabulary: dict | None = None  # vocabulary.json when the export has it (hash-checked with the rest)
+    vocabulary_bank: np.ndarray | None = None  # its int8 caption bank, decoded once
 
     def denoise(self) -> BatchDenoiser:
         return ort_denoiser(self.denoiser, self.n_music)
@@ -215,6 +226,10 @@ def load_models(model_dir: Path | str, threads: int = 1, text: TextEncoder | Non
         raise GenerationError(
             "model_invalid", f"{model_dir / 'stats.json'}: mean and std must be {N_FEATURES} (std > 0)"
         )
+    vocabulary, bank = None, None
+    if VOCABULARY_FILE in manifest["files"]:
+        vocabulary = json.loads((model_dir / VOCABULARY_FILE).read_text())
+        bank = bank_array(vocabulary)
     d = manifest["denoiser"]
     shape = ModelShape(int(d["prev_frames"]), int(d["max_frames"]), int(d["frames_per_token"]), int(d["n_features"]))
     return Models(
@@ -230,6 +245,8 @@ def load_models(model_dir: Path | str, threads: int = 1, text: TextEncoder | Non
         shape=shape,
         sampling=Sampling.from_manifest(manifest),
         n_music=int(d["n_music"]),
+        vocabulary=vocabulary,
+        vocabulary_bank=bank,
     )
 
 
@@ -288,6 +305,32 @@ def suggest_durations(models: Models, prompts: list[str]) -> list[dict]:
     return out
 
 
+# ----------------------------------------------------------------------------- what the model understood
+
+
+def understand_prompts(
+    models: Models, prompts: Sequence[str], embeddings: Mapping[str, np.ndarray] | None = None
+) -> list[dict] | None:
+    """amd.vocabulary.understand of each prompt (None without vocabulary.json); embeddings: prompt -> its text
+    embedding where already computed (generation's), the rest are encoded here."""
+    if models.vocabulary is None:
+        return None
+    known = dict(embeddings or {})
+    missing = list(dict.fromkeys(p for p in prompts if p not in known))
+    if missing:
+        known.update(zip(missing, models.text.encode(missing), strict=True))
+    return [understand(models.vocabulary, known[p], models.vocabulary_bank) for p in prompts]
+
+
+def unknown_warning(block: int, prompt: str, u: dict) -> str:
+    """The warning for a prompt the badge calls unknown: what the model will probably do instead."""
+    best = u["nearest"][0]["caption"] if u["nearest"] else "-"
+    return (
+        f'block {block}: "{prompt}" is unknown to this model (similarity {u["similarity"]:.2f}); '
+        f"closest: {best} ({u['content']}, {u['style']})"
+    )
+
+
 # ----------------------------------------------------------------------------- the clip
 
 
@@ -342,11 +385,15 @@ def generate_clip(
     )
     features = to_features(timeline.clip, models.mean, models.std)
     joints = features_to_joints(features)
+    segments = timeline.segments
+    understood = understand_prompts(models, [seg["prompt"] for seg in segments], texts)
+    if understood is not None:
+        segments = [{**seg, "understanding": u} for seg, u in zip(segments, understood, strict=True)]
     return {
         "fps": FPS,
         "joints": np.round(joints, CLIP_DECIMALS).tolist(),
         "features": np.round(features, CLIP_DECIMALS).tolist(),
-        "segments": timeline.segments,
+        "segments": segments,
         "spec": spec,
         "timings": {
             "total_s": round(time.perf_counter() - t0, 4),
@@ -429,6 +476,12 @@ def generate_command(args: Any) -> int:
     if seconds is None:
         seconds = [s["seconds"] for s in suggest_durations(models, list(args.prompt))]
     spec = build_spec(models.version, args.prompt, seconds, args.mode, args.seed)
+    check_spec(spec)
+    plan_units(spec, models.shape)  # a J run past the model is refused before any warning
+    # Said before the (longer) generation, so the user may stop and rephrase; generation still goes ahead.
+    for i, (prompt, u) in enumerate(zip(args.prompt, understand_prompts(models, args.prompt) or [], strict=True)):
+        if u["badge"] == "unknown":
+            print(f"amd generate: warning: {unknown_warning(i + 1, prompt, u)}", file=sys.stderr)
     clip = generate_clip(models, spec)
     write_clip(clip, out)
     frames = len(clip["joints"])

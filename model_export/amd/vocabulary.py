@@ -34,6 +34,7 @@ VOTE = 10
 TARGET_PRECISION = 0.99
 TARGET_KNOWN_KEPT = 0.95
 EXAMPLES_PER_CONTENT = 3
+BADGES = ("known", "unsure", "unknown")
 FPS = 20
 OUTSIDE_PROMPTS = Path(__file__).resolve().parents[2] / "testdata" / "prompts" / "outside_corpus.txt"
 

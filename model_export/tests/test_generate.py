@@ -26,13 +26,16 @@ from amd.generate import (
     load_models,
     ort_denoiser,
     suggest_durations,
+    understand_prompts,
 )
 from amd.model import Denoiser, DenoiserConfig
 from amd.text_encoder import TextEncoder
 from amd.tiny_model import make_tiny_model, write_checkpoint
+from amd.vocabulary import understand
 
 TESTDATA = Path(__file__).resolve().parents[2] / "testdata"
 WALK, WAVE = "a person walks forward", "then waves with the right hand"
+SWIM = "a person swims the breaststroke across a pool"  # nothing like the tiny model's walks
 
 
 @pytest.fixture(scope="module")
@@ -219,6 +222,32 @@ def test_check_spec_agrees_with_the_backends_validator_on_every_shared_spec_vect
             assert not want, (case["id"], case["name"], want)
 
 
+def test_each_segment_says_what_the_model_understood_from_the_generations_embedding(models):
+    spec = build_spec(models.version, [WALK, SWIM], [2.0, 2.0], ["AMD"], 1)
+    clip = generate_clip(models, spec)
+    walk, swim = (s["understanding"] for s in clip["segments"])
+    # "a person walks forward" is a caption of the tiny model's bank: itself, cosine 1, its own labels
+    assert walk["nearest"][0] == {"caption": WALK, "similarity": pytest.approx(1.0, abs=0.01)}
+    assert (walk["content"], walk["style"], walk["badge"]) == ("walk", "neutral", "known")
+    assert swim["badge"] == "unknown" and swim["similarity"] < models.vocabulary["thresholds"]["unknown"]
+    want = understand(models.vocabulary, models.text.encode([SWIM])[0])
+    assert swim == want  # the same as the studio computes from vocabulary.json and the prompt's embedding
+    assert len(swim["nearest"]) == 5 and swim["similarity"] == swim["nearest"][0]["similarity"]
+
+
+def test_a_model_exported_without_vocabulary_generates_without_understanding(model_dir, tmp_path):
+    copy = tmp_path / "old"
+    shutil.copytree(model_dir, copy)
+    (copy / "vocabulary.json").unlink()
+    manifest = json.loads((copy / "manifest.json").read_text())
+    del manifest["files"]["vocabulary.json"], manifest["vocabulary"]
+    (copy / "manifest.json").write_text(json.dumps(manifest))
+    old = load_models(copy)
+    assert old.vocabulary is None and understand_prompts(old, [WALK]) is None
+    clip = generate_clip(old, build_spec(old.version, [WALK], [2.0], None, 0))
+    assert set(clip["segments"][0]) == {"prompt", "start", "end"}
+
+
 # ----------------------------------------------------------------------------- the command
 
 
@@ -234,6 +263,20 @@ def test_cli_writes_the_clip_with_durations_from_the_duration_network(models, mo
     assert len(clip["joints"]) == round(sum(want) * 20)
     assert "amd generate: 2 blocks" in capsys.readouterr().out
     assert [p.name for p in tmp_path.iterdir()] == ["clip.json"]
+    assert [s["understanding"]["badge"] for s in clip["segments"]][0] == "known"
+
+
+def test_cli_warns_on_stderr_for_each_unknown_prompt_naming_the_closest_caption(models, model_dir, tmp_path, capsys):
+    out = tmp_path / "clip.json"
+    rc = cli_main(["generate", "--prompt", WALK, "--prompt", SWIM, "--prompt", SWIM, "--seconds", "2", "--seconds",
+                   "2", "--seconds", "2", "--model", str(model_dir), "--out", str(out)])  # fmt: skip
+    assert rc == 0 and out.is_file()  # generation of an unknown prompt still goes ahead
+    err = capsys.readouterr().err.splitlines()
+    u = understand(models.vocabulary, models.text.encode([SWIM])[0])
+    closest = f"closest: {u['nearest'][0]['caption']} ({u['content']}, {u['style']})"
+    assert [line.split(":")[2].strip() for line in err] == ["block 2", "block 3"]  # never the known walk
+    assert all(line.startswith("amd generate: warning: ") and line.endswith(closest) for line in err)
+    assert f'"{SWIM}" is unknown to this model' in err[0]
 
 
 @pytest.mark.parametrize(

@@ -118,3 +118,78 @@ def test_calibration_on_the_real_bank_separates_held_out_phrasings_from_outside_
     assert cal["held_out_half"]["known"]["recall"] > 0.8
     swim = understand(vocab, EmbeddingCache().get_many(["a person swims the breaststroke across a pool"])[0])
     assert swim["badge"] != "known"
+
+
+# ----------------------------------------------------------------------------- the measured section (item 5)
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    """The tiny model and the takes of its synthetic prepared folder (the same seed writes the same folder)."""
+    from amd.generate import load_models
+    from amd.tiny_model import make_tiny_model, write_prepared
+
+    root = tmp_path_factory.mktemp("vocab")
+    models = load_models(make_tiny_model(root / "models"))
+    takes = json.loads((write_prepared(root, seed=0) / "index.json").read_text())["takes"]
+    return models, takes
+
+
+def test_vocabulary_section_scores_the_evaluators_content_per_badge(tiny):
+    from amd.eval.vocabulary_eval import vocabulary_section
+    from amd.generate import suggest_durations
+
+    models, takes = tiny
+    seen: list[np.ndarray] = []
+
+    def evaluate_content(clips: list[np.ndarray]) -> list[str]:
+        seen.extend(clips)
+        return ["walk", "run", "walk"][: len(clips)]  # a stand-in evaluator: the 2nd clip is judged wrong
+
+    section = vocabulary_section(models, evaluate_content, takes, limit=None)
+    phrasings = known_prompts(takes)
+    assert len(phrasings) == 3
+    # one clip per held-out phrasing, at the duration network's length
+    frames = [round(d["seconds"] * 20) for d in suggest_durations(models, phrasings)]
+    assert [c.shape for c in seen] == [(f, 263) for f in frames]
+    acc = section["content_accuracy"]
+    assert acc["all"] == {"accuracy": round(2 / 3, 4), "n": 3}
+    badges = [understand(models.vocabulary, e)["badge"] for e in models.text.encode(phrasings)]
+    known_hits = [h for h, b in zip([True, False, True], badges, strict=True) if b == "known"]
+    assert acc["known"]["n"] == len(known_hits)
+    assert acc["known"]["accuracy"] == (round(float(np.mean(known_hits)), 4) if known_hits else None)
+    assert acc["known"]["n"] + acc["unsure"]["n"] + acc["unknown"]["n"] == 3
+    assert acc["understood_content_acc"] == 1.0  # every synthetic take is a walk, so is every caption
+    badge_part = section["badge"]
+    assert badge_part["calibration"] == models.vocabulary["calibration"]
+    assert badge_part["all_prompts"]["sizes"] == {"held_out": 3, "outside": len(read_prompt_list())}
+    assert 0.0 <= badge_part["all_prompts"]["roc_auc"] <= 1.0
+
+
+def test_vocabulary_section_generates_what_generate_clip_generates_and_draws_a_subset(tiny):
+    from amd.eval.vocabulary_eval import timeline_generate, vocabulary_section
+    from amd.generate import build_spec, generate_clip
+
+    models, takes = tiny
+    prompt = known_prompts(takes)[0]
+    spec = build_spec(models.version, [prompt], [2.4], None, 7)
+    (features,) = timeline_generate(models)([spec])
+    np.testing.assert_allclose(features, np.asarray(generate_clip(models, spec)["features"]), atol=2e-6)
+
+    clips: list[np.ndarray] = []
+    section = vocabulary_section(models, lambda c: clips.extend(c) or ["walk"] * len(c), takes, limit=2, seed=1)
+    assert section["content_accuracy"]["phrasings"] == {"generated": 2, "of": 3, "seed": 1}
+    assert section["content_accuracy"]["all"] == {"accuracy": 1.0, "n": 2} and len(clips) == 2
+    again: list[np.ndarray] = []
+    vocabulary_section(models, lambda c: again.extend(c) or ["walk"] * len(c), takes, limit=2, seed=1)
+    assert all(np.array_equal(a, b) for a, b in zip(clips, again, strict=True))  # deterministic per seed
+
+
+def test_vocabulary_section_refuses_a_model_without_vocabulary(tiny):
+    import dataclasses
+
+    from amd.eval.vocabulary_eval import vocabulary_section
+
+    models, takes = tiny
+    with pytest.raises(ValueError, match="no vocabulary.json"):
+        vocabulary_section(dataclasses.replace(models, vocabulary=None), lambda c: [], takes)
