@@ -135,13 +135,15 @@ export class StudioPage {
       await this.prompt(i + 1).fill(text);
     }
     await this.waitForModel();
+    await expect(this.generateButton).toBeEnabled();
     for (let n = 1; n <= prompts.length; n++) {
       await expect(this.durationReadout(n)).toContainText('(suggested)', { timeout: GENERATION_TIMEOUT_MS });
     }
   }
 
+  /** Waits until the model is loaded (the status line says "Ready." until a clip is made). */
   async waitForModel(): Promise<void> {
-    await expect(this.generateButton).toBeEnabled({ timeout: GENERATION_TIMEOUT_MS });
+    await expect(this.statusLine).toHaveText(/^Ready\.|s of motion in/, { timeout: GENERATION_TIMEOUT_MS });
   }
 
   /** Clicks Generate (or runs `start`) and waits until a new clip is complete; returns its joints. */
@@ -190,7 +192,9 @@ export class StudioPage {
 
   /** Clicks `button` and returns the file it downloads. */
   async download(button: Locator): Promise<{ name: string; bytes: Buffer }> {
-    const [file]: [Download, void] = await Promise.all([this.page.waitForEvent('download'), button.click()]);
+    const downloaded: Promise<Download> = this.page.waitForEvent('download');
+    await button.click();
+    const file = await downloaded;
     const path = await file.path();
     return { name: file.suggestedFilename(), bytes: await readFile(path) };
   }
