@@ -48,6 +48,8 @@ export default defineConfig({
   // onnxruntime-web's build that loads its runtime from wasmPaths (/ort/) instead of also bundling the
   // 15 MB .wasm as an asset nobody fetches.
   resolve: { conditions: ['onnxruntime-web-use-extern-wasm', ...defaultClientConditions] },
+  // The worker's dependencies, pre-bundled at dev start: found later, they make the dev server reload the page.
+  optimizeDeps: { include: ['onnxruntime-web/wasm', '@huggingface/tokenizers'] },
   // The generation worker is an ES module: onnxruntime-web imports its runtime (/ort/*.mjs) dynamically.
   worker: { format: 'es' },
   build: {
