@@ -11,7 +11,8 @@ Analysis, at ANALYSIS_SR with a HOP-sample hop (60 frames/s, three per output fr
 - the log-power mel spectrogram, computed in chunks of CHUNK_FRAMES frames that reproduce librosa's centred
   STFT exactly (zero padding of n_fft/2 at both ends), so 10 minutes never need one 300 MB STFT;
 - onset strength = `librosa.onset.onset_strength` on that spectrogram (librosa's own lag and centring);
-- beats = `librosa.beat.beat_track` on the onset envelope, its grid continued to the track's ends while the
+- beats = `librosa.beat.beat_track` on the onset envelope (its tempo prior from at most TEMPO_WINDOW_S in the
+  middle of the track, which bounds the cost of a 10-minute upload), its grid continued to the track's ends while the
   onsets support it (`_extend_grid`); tempo = 60 / the mean of the inter-beat intervals
   near their median (the beat grid's own period: finer than the tempogram's lag bins at 60 frames/s);
 - downbeats: the beat phase (of BEATS_PER_BAR) whose beats carry the most energy, every BEATS_PER_BAR-th beat
@@ -38,6 +39,7 @@ OUTPUT_FPS = 20
 CHUNK_FRAMES = 3600  # 60 s of frames per STFT chunk
 READ_BLOCK = 32_768  # decoded frames per read
 BEATS_PER_BAR = 4
+TEMPO_WINDOW_S = 60
 EDGE_SUPPORT = 0.5  # an extrapolated beat needs half the median onset strength of the tracked beats
 EDGE_SNAP = 2  # frames either side of the extrapolated position searched for the onset peak
 IBI_TOLERANCE = 0.25  # inter-beat intervals within 25 % of the median define the tempo
@@ -195,7 +197,15 @@ def analyze(y: np.ndarray) -> dict[str, Any]:
     if not energy.any() or peak <= 0:
         beats = np.zeros(0, dtype=int)
     else:
-        _, beats = librosa.beat.beat_track(onset_envelope=onset, sr=ANALYSIS_SR, hop_length=HOP, units="frames")
+        # librosa's tempo estimate (a tempogram over every frame) is most of the cost of a long track: it is
+        # taken over at most TEMPO_WINDOW_S from the middle, and the beat tracker's dynamic programme then runs
+        # over the whole envelope with that tempo
+        window = TEMPO_WINDOW_S * ANALYSIS_SR // HOP
+        mid = max(0, (len(onset) - window) // 2)
+        prior = librosa.feature.tempo(onset_envelope=onset[mid : mid + window], sr=ANALYSIS_SR, hop_length=HOP)
+        _, beats = librosa.beat.beat_track(
+            onset_envelope=onset, sr=ANALYSIS_SR, hop_length=HOP, bpm=float(prior[0]), units="frames"
+        )
         beats = _extend_grid(np.unique(np.asarray(beats, dtype=int)), onset)
     beat_times = librosa.frames_to_time(beats, sr=ANALYSIS_SR, hop_length=HOP)
     down_times = librosa.frames_to_time(_downbeats(beats, energy), sr=ANALYSIS_SR, hop_length=HOP)

@@ -3,6 +3,7 @@ caller's environment."""
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -12,6 +13,25 @@ from amd_server.settings import Settings
 from fastapi import FastAPI
 from fastapi.testclient import TestClient
 from support import make_tiny_model, write_studio
+
+OUTBOUND: list[tuple] = []  # S8: every non-loopback connect attempted by this test process
+
+
+def _audit(event: str, args: tuple) -> None:
+    if event == "socket.connect":
+        address = args[1]
+        if isinstance(address, tuple) and address and address[0] not in ("127.0.0.1", "::1", "localhost"):
+            OUTBOUND.append(address)
+
+
+sys.addaudithook(_audit)  # an audit hook cannot be removed: it watches the whole session
+
+
+@pytest.fixture(autouse=True)
+def _no_outbound_connections():
+    before = len(OUTBOUND)
+    yield
+    assert OUTBOUND[before:] == [], f"S8: outbound connections {OUTBOUND[before:]}"
 
 
 @pytest.fixture(scope="session")

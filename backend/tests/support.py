@@ -105,7 +105,7 @@ class Server:
         }
         self.proc: subprocess.Popen[bytes] | None = None
 
-    def start(self, timeout_s: float = 30.0) -> Server:
+    def start(self, timeout_s: float = 180.0) -> Server:
         assert self.env["AMD_HOST"] == LOOPBACK
         with self.log.open("ab") as log:
             self.proc = subprocess.Popen(

@@ -138,7 +138,7 @@ def _workers() -> int:
 def test_L3_sigterm_lets_in_flight_generates_and_clip_writes_finish(gen_server, model_dir):
     from amd_server.settings import Settings
 
-    gen = json.dumps(_ours(model_dir, 2, 4.0, ["AMD"])).encode()
+    gen = json.dumps(_ours(model_dir, 6, 4.0, ["AMD"] * 5)).encode()  # seconds of work each on 2 cores
     writes = [json.dumps(clip(frames=600)).encode() for _ in range(20)]
     jobs = [("/api/generate", gen)] * (2 * _workers()) + [("/api/clips", w) for w in writes]
     results: list[object] = [None] * len(jobs)
@@ -156,7 +156,7 @@ def test_L3_sigterm_lets_in_flight_generates_and_clip_writes_finish(gen_server, 
     for t in threads:
         t.start()
     go.wait()
-    time.sleep(0.3)  # every request is in flight: generates admitted, writes mid-body or mid-commit
+    time.sleep(1.0)  # every request is in flight: generates admitted, writes mid-body or mid-commit
     budget = Settings().shutdown_timeout_s + 2.0
     t0 = time.monotonic()
     code = gen_server.terminate(timeout_s=budget + 5)

@@ -283,3 +283,40 @@ def test_S7_a_declared_length_over_the_limit_is_refused_before_reading(studio, t
         assert "application/problem+json" in reply and took < TOO_LARGE_WITHIN_S
     finally:
         server.terminate()
+
+
+HTTP_CLIENTS = {"requests", "httpx", "httpx2", "urllib3", "aiohttp", "http", "urllib", "ftplib", "smtplib"}
+
+
+def test_S8_the_server_code_imports_no_http_client_and_takes_no_url():
+    for path in SERVER.glob("*.py"):
+        imported = _imports(ast.parse(path.read_text()))
+        assert not imported & HTTP_CLIENTS, (path.name, imported & HTTP_CLIENTS)
+
+
+def test_S8_openapi_has_no_url_input(api):
+    doc = api.get("/openapi.json").json()
+    text = json.dumps(doc["components"]["schemas"]).lower()
+    assert '"format": "uri"' not in text and '"format": "url"' not in text
+    for path, ops in doc["paths"].items():
+        for op in ops.values():
+            names = [p["name"].lower() for p in op.get("parameters", [])]
+            assert not [n for n in names if "url" in n or "uri" in n], (path, names)
+
+
+def test_S8_the_audit_hook_sees_connects():
+    import socket
+
+    from conftest import OUTBOUND
+
+    before = len(OUTBOUND)
+    s = socket.socket()
+    s.setblocking(False)
+    try:
+        s.connect(("192.0.2.1", 9))  # TEST-NET-1: never routed; non-blocking, so nothing waits
+    except OSError:
+        pass
+    finally:
+        s.close()
+    assert OUTBOUND[before:] == [("192.0.2.1", 9)]
+    del OUTBOUND[before:]  # the probe itself is not an outbound connection of the code under test
