@@ -24,8 +24,8 @@ Files written (all hashed in manifest.json):
                   (`reference_figures`).
   ../current.json {"version": ...}: the version last exported into this models root (the one served by default).
 
-The version is the first 12 hex digits of a sha256 over the files' sha256s, the data key and the opset (not
-local paths), so the same checkpoint exports to the same directory name and a CDN can serve it unchanged.
+The version is the first 12 hex digits of a sha256 over the files' sha256s, the data key, the opset and the
+sampling defaults (not local paths), so the same checkpoint exports to the same directory name and a CDN can serve it unchanged.
 Export writes into a temporary directory next to the target and renames it; an existing version directory is
 never overwritten (same files: it is returned as is; anything else is refused).
 
@@ -388,8 +388,13 @@ def export_model(
             "reference": reference_figures(prepared),
             "vocabulary": vocabulary_summary(vocab),
         }
-        # the files fix the model; local paths in the training config must not change the name
-        keyed = {"files": {k: v["sha256"] for k, v in files.items()}, "data": ckpt.get("data_key"), "opset": OPSET}
+        # the files and the sampling defaults fix what a generator produces; local paths must not change the name
+        keyed = {
+            "files": {k: v["sha256"] for k, v in files.items()},
+            "data": ckpt.get("data_key"),
+            "opset": OPSET,
+            "sampling": body["sampling"],
+        }
         digest = hashlib.sha256(json.dumps(keyed, sort_keys=True).encode()).hexdigest()
         version = version or digest[:12]
         if Path(version).name != version or version.startswith("."):

@@ -47,9 +47,11 @@ BETA_END = 0.02
 
 # The sampling a model directory ships with (manifest.json "sampling"); the evaluator's steps x w table decides
 # them, and the studio, the backend and `amd generate` all read them from the manifest, not from here.
+# results/sampler_table.md (model 6de3ca0b0abc, 64 test windows): w 1.5 beats 2.5 and 4 on FID, R@3 and content
+# accuracy at 5, 10 and 20 steps; 10 steps match 20 in quality at 60 % of the time, 5 lose content accuracy.
 DEFAULT_STEPS = 10
 DEFAULT_ETA = 0.0
-DEFAULT_W = 2.5
+DEFAULT_W = 1.5
 DEFAULT_VARIANT: Literal["ddim", "renoise"] = "ddim"
 
 Model = Callable[[np.ndarray, int], tuple[np.ndarray, np.ndarray]]
