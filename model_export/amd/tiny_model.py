@@ -4,7 +4,9 @@ Tests, the backend's and the studio's checks need a complete, valid model direct
 the shipped training run. This writes one in a few seconds: a random-weight checkpoint of the `tiny` config laid
 out exactly as `amd train` writes it, beside a small synthetic prepared folder (feature stats, the skeleton, a few
 synthetic test takes and one compound pair, so that the manifest's "reference" figures come from the same code
-as a real export), then `export_model` turns it into `OUT_DIR/<version>/` and `OUT_DIR/current.json`.
+as a real export; the takes carry labels and captions, and again as a training split, for the vocabulary card:
+six captions in the bank, three held-out phrasings, so vocabulary.json is tiny), then `export_model` turns it
+into `OUT_DIR/<version>/` and `OUT_DIR/current.json`.
 Everything is a function of the seed: the same seed gives the same files and so the same version.
 """
 
