@@ -44,6 +44,21 @@ test('editing: bad input is named next to its cause, reorder by keys, duplicate,
     await expect(studio.addPrompt).toBeDisabled();
   });
 
+  await test.step('the timeline fits a phone screen', async () => {
+    await page.setViewportSize({ width: 390, height: 844 });
+    for (const control of [
+      studio.prompt(1),
+      studio.generateButton,
+      page.getByRole('button', { name: 'Delete block 1', exact: true }),
+    ]) {
+      const box = await control.boundingBox();
+      expect(box?.x ?? -1).toBeGreaterThanOrEqual(0);
+      expect((box?.x ?? 0) + (box?.width ?? 1000)).toBeLessThanOrEqual(390);
+    }
+    expect(await page.evaluate(() => document.documentElement.scrollWidth)).toBeLessThanOrEqual(390);
+    await page.setViewportSize({ width: 1280, height: 720 });
+  });
+
   await test.step('a corrupt saved timeline gives an empty one and a message, not a crash', async () => {
     await page.evaluate(() => localStorage.setItem('amd-studio.timeline', '{"version":1,"blocks":[{"id":'));
     await page.reload();

@@ -1,3 +1,4 @@
+import { deflateSync } from 'node:zlib';
 import { expect, freshStudio, LIMITS, maxAbsDiff, test } from '../fixtures';
 
 // Two generations, two fresh browsers each downloading the model, on a shared 2-core machine.
@@ -66,6 +67,20 @@ test('damaged, oversized and other-version links say so and open an empty timeli
     await studio.undo.click();
     await expect(studio.prompt(1)).toHaveValue('a person bows');
   }
+  // A valid link made with another model: its timeline opens, with a message, and is not generated.
+  const spec = {
+    version: 1,
+    model: 'another-model',
+    blocks: [{ prompt: 'a person hops', duration_s: 3, seed: 5 }],
+    modes: [],
+  };
+  const otherModel = `#s=1.${deflateSync(JSON.stringify(spec)).toString('base64url')}`;
+  await studio.page.goto('about:blank');
+  await studio.page.goto(`/${otherModel}`);
+  await expect(studio.studioMessage).toContainText('made with model another-model', { timeout: 90_000 });
+  await expect(studio.prompt(1)).toHaveValue('a person hops');
+  expect(await studio.doneCount()).toBe(0);
+
   // A well-formed short link to nothing: the studio opens and says so.
   await studio.page.goto(`/c/${'A'.repeat(22)}`);
   await expect(studio.studioMessage).toContainText('points to no stored clip');

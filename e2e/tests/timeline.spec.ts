@@ -80,3 +80,14 @@ test('a 3-prompt timeline generates in the browser, streams, re-rolls, switches 
   expect(studio.problems).toEqual([]);
   expect(studio.cspViolations).toEqual([]);
 });
+
+test('the status line of a 4-prompt timeline generated in the browser', async ({ studio }) => {
+  await studio.open();
+  await studio.buildTimeline([...PROMPTS, 'a person waves goodbye']);
+  await studio.generate();
+  const line = await studio.statusLine.textContent();
+  expect(line).toMatch(/^\d+\.\d s of motion in \d+\.\d\d s \(browser, \d+ threads?\)$/);
+  // For the closing note: the figure measured in headless Chromium on this machine.
+  console.log(`4-prompt timeline: ${line ?? ''}`);
+  expect(studio.problems).toEqual([]);
+});
