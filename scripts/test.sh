@@ -17,6 +17,7 @@ if ! git diff --quiet -- testdata || [ -n "$(git ls-files --others --exclude-sta
   echo "testdata/ differs from the committed vectors: the contract changed; commit the new vectors" >&2
   exit 1
 fi
+step "OpenAPI -> web/src/api/types.ts (regenerated, must equal the committed file)"; bash scripts/api-types.sh --check
 step "tsc, eslint, prettier"; npm run --silent lint:ts
 step "pytest"; pytest -q
 step "tiny model for vitest and playwright (python -m amd.tiny_model; e2e serves it)"

@@ -81,6 +81,28 @@ class StudioAPI(FastAPI):
         return schema
 
 
+def _studio_api(lifespan: Any = None) -> StudioAPI:
+    return StudioAPI(
+        title="AMD Studio",
+        version="0.1.0",
+        docs_url=None,
+        redoc_url=None,
+        lifespan=lifespan,
+        separate_input_output_schemas=False,
+        telemetry=TELEMETRY_OFF,
+    )
+
+
+def openapi_document(limits_path: Path | None = None) -> dict[str, Any]:
+    """The OpenAPI document the server publishes at /openapi.json, without a model, store or studio build (for
+    the generated TypeScript types)."""
+    limits = load_limits(limits_path or Settings().limits_path)
+    app = _studio_api()
+    texts = install_error_handlers(app, limits)
+    app.include_router(build_router(limits, texts, Path("index.html"), test_hooks=False))
+    return app.openapi()
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or Settings.from_env()
     static: Path = settings.static_dir
@@ -114,15 +136,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         pool.shutdown()
         repo.close()
 
-    app = StudioAPI(
-        title="AMD Studio",
-        version="0.1.0",
-        docs_url=None,
-        redoc_url=None,
-        lifespan=lifespan,
-        separate_input_output_schemas=False,
-        telemetry=TELEMETRY_OFF,
-    )
+    app = _studio_api(lifespan)
     app.state.settings = settings
     app.state.limits = limits
     app.state.repo = repo
@@ -144,6 +158,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             allow_headers=["Content-Type"],
         )
     app.add_middleware(ContractMiddleware, texts=texts)  # outermost: sees every response
-    app.include_router(build_router(limits, texts, static / "index.html", model, generator, settings.test_hooks))
+    app.include_router(build_router(limits, texts, static / "index.html", settings.test_hooks))
     app.router.routes.append(StudioFiles("/", app=StaticFiles(directory=static, html=True), name="studio"))
     return app

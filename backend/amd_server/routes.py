@@ -82,8 +82,6 @@ def build_router(
     limits: Limits,
     texts: Mapping[str, ProblemText],
     index_html: Path,
-    model: ModelFiles,
-    generator: Generator,
     test_hooks: bool,
 ) -> APIRouter:
     models = SpecModels(limits)
@@ -104,12 +102,11 @@ def build_router(
         """Every limit, as in `limits.json`: the studio validates with the same numbers."""
         return limits
 
-    model_info = ModelInfo(version=model.version, manifest=model.manifest, files=model.listing)  # type: ignore[arg-type]
-
     @router.get("/api/models", responses=problems())
-    async def get_models() -> ModelInfo:
+    async def get_models(request: Request) -> ModelInfo:
         """The loaded model: the studio fetches each file from its url and checks it against its sha384."""
-        return model_info
+        model: ModelFiles = request.app.state.model
+        return ModelInfo(version=model.version, manifest=model.manifest, files=model.listing)  # type: ignore[arg-type]
 
     @router.get(
         "/models/{version}/{name}",
@@ -122,8 +119,9 @@ def build_router(
             **problems("not_found"),
         },
     )
-    async def model_file(version: str, name: str) -> Response:
+    async def model_file(version: str, name: str, request: Request) -> Response:
         """Served from memory, the bytes whose hashes were checked at start; a lookup, never a path on disk."""
+        model: ModelFiles = request.app.state.model
         served = model.files.get(f"/models/{version}/{name}")
         if served is None:
             raise ApiError("not_found")
@@ -229,6 +227,7 @@ def build_router(
         violations = await run_in_threadpool(validate_spec, body.doc, limits)
         if violations:
             raise ApiError("validation_failed", errors=violations)
+        generator: Generator = request.app.state.generator
         if body.doc["model"] != generator.version:
             raise ApiError("model_mismatch")
         pool: WorkPool = request.app.state.pool

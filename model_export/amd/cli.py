@@ -33,6 +33,12 @@ def _serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench_server(args: argparse.Namespace) -> int:
+    from amd_server.bench import bench
+
+    return bench(Path(args.model_dir) if args.model_dir else None, args.phase_s)
+
+
 def _train(args: argparse.Namespace) -> int:
     from .train import load_config, train
 
@@ -113,6 +119,11 @@ def main(argv: list[str] | None = None) -> int:
     ss.add_argument("--port", type=int, default=None, help="port (default 8000)")
     ss.add_argument("--static", default=None, help="built studio folder (default web/dist)")
     ss.set_defaults(func=_serve)
+
+    sb = sub.add_parser("bench-server", help="bounded load run on 127.0.0.1: p50/p99/throughput, overload 503s")
+    sb.add_argument("--model-dir", default=None, help="model version folder (default $AMD_MODEL_DIR or current)")
+    sb.add_argument("--phase-s", type=float, default=12.0, help="seconds per phase (6 phases; default 12)")
+    sb.set_defaults(func=_bench_server)
 
     st = sub.add_parser("train", help="train the duration network and the denoiser (CPU, CUDA or torchrun DDP)")
     st.add_argument("--config", default="shipped", help="a name in amd/configs/ or a .json path (default shipped)")

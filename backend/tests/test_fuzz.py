@@ -1,0 +1,69 @@
+"""F1: schemathesis against /openapi.json of a real uvicorn on 127.0.0.1 (tiny model, rate limits raised):
+every operation, >= 300 examples each where the inputs allow, sequential; 0 failures (5xx, 503 included,
+responses that break their schema, undocumented statuses). positive_data_acceptance is off: a valid-looking
+spec for another model is rightly a 409, and JSON Schema cannot say "the model this server loaded"."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from support import LOOPBACK, Server
+
+EXAMPLES = int(os.environ.get("AMD_FUZZ_EXAMPLES", "300"))
+RAISED = "analyze=100000000,generate=100000000,clip_write=100000000,clip_read=100000000"
+
+
+@pytest.mark.slow
+def test_F1_schemathesis_finds_no_failure_on_any_operation(studio, tmp_path, model_dir):
+    server = Server(
+        studio, tmp_path / "c.sqlite3", tmp_path / "log", AMD_RATE_QUOTA=RAISED, AMD_MODEL_DIR=str(model_dir)
+    )
+    server.start()
+    st = shutil.which("st", path=str(Path(sys.executable).parent))
+    assert st, "schemathesis is not installed (pip install -e .[test])"
+    report = tmp_path / "report.json"
+    try:
+        assert server.env["AMD_HOST"] == LOOPBACK
+        out = subprocess.run(
+            [
+                st,
+                "run",
+                f"http://{LOOPBACK}:{server.port}/openapi.json",
+                "--max-examples",
+                str(EXAMPLES),
+                "--seed",
+                "1",
+                "--workers",
+                "1",
+                "--checks",
+                "all",
+                "--exclude-checks",
+                "positive_data_acceptance",
+                "--phases",
+                "examples,coverage,fuzzing",
+                "--report",
+                "json",
+                "--report-json-path",
+                str(report),
+                "--request-timeout",
+                "30",
+                "--suppress-health-check",
+                "all",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=1800,
+            env={**os.environ, "NO_COLOR": "1"},
+        )
+    finally:
+        server.terminate()
+    print(out.stdout[-3000:])
+    assert out.returncode == 0, out.stdout[-6000:] + out.stderr[-2000:]
+    if report.is_file():
+        print(json.dumps(json.loads(report.read_text()).get("summary", {}))[:2000])
