@@ -32,7 +32,7 @@ def test_api_models_lists_the_loaded_version_and_every_file(api, model_dir):
     manifest = json.loads((model_dir / "manifest.json").read_text())
     assert info["version"] == manifest["version"] == model_dir.name
     assert info["manifest"] == manifest
-    assert set(info["files"]) == NAMES
+    assert set(info["files"]) == NAMES | set(manifest["files"])  # vocabulary.json when the export has it
     assert info["files"]["text_encoder.onnx"]["url"] == "/models/text/model.onnx"
     assert info["files"]["tokenizer.json"]["url"] == "/models/text/tokenizer.json"
     assert info["files"]["denoiser.onnx"]["url"] == f"/models/{model_dir.name}/denoiser.onnx"
