@@ -38,8 +38,10 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def _request(port: int, method: str, path: str, body: bytes | None = None, headers: dict | None = None):
-    conn = http.client.HTTPConnection(LOOPBACK, port, timeout=60)
+def _request(
+    port: int, method: str, path: str, body: bytes | None = None, headers: dict | None = None, timeout_s: float = 60
+):
+    conn = http.client.HTTPConnection(LOOPBACK, port, timeout=timeout_s)
     try:
         conn.request(method, path, body=body, headers=headers or {})
         r = conn.getresponse()
@@ -193,7 +195,8 @@ def bench(model_dir: Path | None, phase_s: float) -> int:
             info = json.loads(_request(port, "GET", "/api/models")[2])
             print(f"amd bench-server: 127.0.0.1:{port}, model {info['version']}, P = {workers}", flush=True)
             wav = _click_wav()
-            if _request(port, "POST", "/api/music/analyze", wav, {"content-type": "audio/wav"})[0] != 200:
+            # the first analysis waits for the zygote's librosa warm-up (seconds idle, minutes on a loaded machine)
+            if _request(port, "POST", "/api/music/analyze", wav, {"content-type": "audio/wav"}, 600)[0] != 200:
                 print("warning: first analysis failed", file=sys.stderr)
 
             frames = 24 * 20  # 24 s of motion at 20 fps, rounded to 0.1 mm as the studio sends it
