@@ -57,7 +57,9 @@ export default defineConfig({
     ...server,
     url: BASE_URL,
     reuseExistingServer: false,
-    timeout: 60_000,
+    // The server loads the model (ONNX sessions, the text encoder) before it answers: on a busy 2-core
+    // machine that alone has taken over a minute.
+    timeout: 180_000,
     stdout: 'pipe',
     stderr: 'pipe',
   },

@@ -1,8 +1,8 @@
 // Generation in the page, through the generator's own test hook (web/src/gen/testHook.ts,
 // `window.__amdGen`), with whatever model `amd serve` runs (the tiny random-weight model in `npm test`):
 // a timeline generated in the browser streams its segments, matches the Python reference (`amd generate` on
-// the same model directory) within 1 mm, and a model file that is missing or damaged gives a typed,
-// retryable error, not a crash.
+// the same model directory) and the server (POST /api/generate) within 1 mm, and a model file that is
+// missing or damaged gives a typed, retryable error, not a crash.
 import { execFileSync } from 'node:child_process';
 import { existsSync, mkdtempSync, readFileSync } from 'node:fs';
 import { tmpdir } from 'node:os';
@@ -163,6 +163,27 @@ test('the browser gives the joints of the Python reference (amd generate) for th
   const worst = maxAbsDiff(browser.joints, reference.joints.flat(2));
   console.log(`browser vs amd generate: largest joint difference ${(worst * 1000).toFixed(4)} mm`);
   expect(worst).toBeLessThanOrEqual(1e-3);
+});
+
+test('server generation (POST /api/generate) gives the browser joints for the same spec, within 1 mm', async ({
+  page,
+  request,
+}) => {
+  await openStudio(page);
+  const model = await loadModel(page);
+  const s = spec(model, 3, ['I', 'AMD']);
+  const browser = await page.evaluate((x) => window.__amdGen.generate(x, 'browser'), s);
+  // Through the studio's server backend, and as plain HTTP.
+  const server = await page.evaluate((x) => window.__amdGen.generate(x, 'server'), s);
+  expect(server.timing.backend).toBe('server');
+  expect(server.status).toMatch(/^18\.6 s of motion in \d+\.\d\d s \(server, \d threads?\)$/);
+  const direct = await request.post('/api/generate', { data: s });
+  expect(direct.status()).toBe(200);
+  const body = (await direct.json()) as { joints: number[][][] };
+  const worst = maxAbsDiff(browser.joints, body.joints.flat(2));
+  console.log(`browser vs POST /api/generate: largest joint difference ${(worst * 1000).toFixed(4)} mm`);
+  expect(worst).toBeLessThanOrEqual(1e-3);
+  expect(maxAbsDiff(server.joints, body.joints.flat(2))).toBeLessThanOrEqual(1e-6);
 });
 
 test('a model file that is missing (404) is a typed, retryable error; loading again works', async ({
