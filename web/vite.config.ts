@@ -71,5 +71,7 @@ export default defineConfig({
   test: {
     include: ['src/**/*.test.ts'],
     environment: 'node',
+    // The onnxruntime and corpus tests share two cores with the rest of npm test; 5 s is too tight there.
+    testTimeout: 60_000,
   },
 });

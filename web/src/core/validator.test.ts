@@ -188,6 +188,8 @@ describe('V7: the limits come from limits.json', () => {
       'core/noise.ts 4294967295', // the Philox word mask 0xffffffff, not the seed limit
       'core/sampler.ts 0.0001', // the DDPM schedule's beta_start, not motion.precision_m
       'viewer/Viewer.ts 0.000001', // a zero-length-bone epsilon, not duration_s.step_tolerance
+      'core/timeline.ts 65536', // the noise segment base of F's inpainting pass, not a size limit
+      'io/glbExport.ts 0.000001', // a degenerate-axis epsilon, not duration_s.step_tolerance
     ]);
     const sources = readdirSync(SRC, { recursive: true, encoding: 'utf8' })
       .map((p) => p.replaceAll('\\', '/'))
