@@ -7,6 +7,10 @@ memory for bodies it will refuse. A place is given back when its job has finishe
 the request ends: a client that hangs up does not free a worker that is still busy for it), or at the end
 of a request that never submitted one (a validation error).
 
+Workers run at a lower CPU priority (nice WORKER_NICE, per thread: Linux schedules threads as tasks), so on a
+machine with as many cores as workers the event loop still gets the CPU at once when a request arrives:
+health, clip reads and 503 rejections stay fast while every worker computes (L7).
+
 Shutdown: `begin_shutdown` (called on SIGTERM) refuses new admissions with 503 `shutting_down`; jobs
 already admitted run to the end, and `shutdown` waits for them.
 """
@@ -15,6 +19,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+import os
 import threading
 import time
 from collections.abc import Callable
@@ -25,6 +30,15 @@ from .errors import ApiError
 
 T = TypeVar("T")
 _EWMA = 0.25  # weight of the newest job in the running mean of job durations, for Retry-After
+WORKER_NICE = 10
+
+
+def _lower_priority() -> None:
+    """Thread initializer: this worker thread only (threads are tasks to Linux) yields to the event loop."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), WORKER_NICE)
+    except (AttributeError, OSError):  # not Linux, or not permitted: correct, only less responsive
+        pass
 
 
 class Ticket:
@@ -47,7 +61,9 @@ class WorkPool:
             raise ValueError(f"pool needs >= 1 worker and a queue >= 0, got {workers} and {queue}")
         self.workers = workers
         self.capacity = workers + queue
-        self._executor = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="amd-work")
+        self._executor = ThreadPoolExecutor(
+            max_workers=workers, thread_name_prefix="amd-work", initializer=_lower_priority
+        )
         self._lock = threading.Lock()
         self._admitted = 0
         self._closing = False

@@ -34,7 +34,7 @@ def _serve(args: argparse.Namespace) -> int:
 
 
 def _bench_server(args: argparse.Namespace) -> int:
-    from amd_server.bench import bench
+    from .bench_server import bench
 
     return bench(Path(args.model_dir) if args.model_dir else None, args.phase_s)
 

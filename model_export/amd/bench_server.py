@@ -24,8 +24,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-
-from .settings import REPO_ROOT
+from amd_server.settings import REPO_ROOT
 
 LOOPBACK = "127.0.0.1"
 RAISED = "analyze=100000000,generate=100000000,clip_write=100000000,clip_read=100000000"
