@@ -218,6 +218,9 @@ def overload(server: Server, body: bytes, rate_per_s: float, max_s: float, max_r
 @pytest.mark.slow
 def test_L7_overload_gets_only_200_or_503_with_retry_after_and_health_stays_fast(gen_server, model_dir):
     body = json.dumps(_ours(model_dir, 1, 2.0)).encode()
+    # one untimed request first: a cold first generate would halve the measured throughput, and an
+    # arrival rate of "3x" that then stays below the real capacity never fills the queue
+    assert gen_server.request("POST", "/api/generate", body, JSON, timeout_s=60)[0] == 200
     t0 = time.perf_counter()
     for _ in range(3):
         assert gen_server.request("POST", "/api/generate", body, JSON, timeout_s=60)[0] == 200

@@ -320,7 +320,8 @@ def test_U1_a_200_MiB_stream_is_cut_at_the_limit_and_a_declared_21_MiB_is_refuse
 def test_U11_a_flood_past_the_queue_gets_503_at_once_and_the_rest_200(music_server):
     workers = LIMITS.pool.workers_per_cpu * len(os.sched_getaffinity(0))
     n = workers + workers * LIMITS.pool.queue_per_worker + 16
-    data = wav(click_track(120, duration_s=3.0))
+    # long enough (seconds of analysis each) that no job ends and frees a place while the flood arrives
+    data = wav(click_track(120, duration_s=30.0))
     results: list[tuple[int, dict, float]] = []
     lock = threading.Lock()
     go = threading.Barrier(n)
