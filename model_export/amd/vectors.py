@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -498,6 +499,122 @@ def _seam_metrics_doc(prepared: Path, index: dict, skeleton: Skeleton) -> dict:
     }
 
 
+# ----------------------------------------------------------------------------- what the model knows (vocabulary.py)
+
+VOCABULARY_TOLERANCE = 1e-6  # similarities; nearest order and badges exactly
+VOCABULARY_GRID = 4096  # prompt embeddings are stored as round(4096 e): see _vocabulary_doc
+VOCABULARY_CAPTIONS_PER_TAKE = 3
+VOCABULARY_CASES_PER_KIND = 8
+VOCABULARY_TYPED = ("a person walks forward", "someone dances happily", "a man swims in a pool", "waves", "bow")
+
+
+def _vocabulary_takes(takes: list[dict]) -> list[dict]:
+    """A small slice of the prepared takes: the first training take of every content and of every style (three
+    captions each), and the first test take of every content with its held-out phrasings."""
+    train = sorted((t for t in takes if t["split"] == "train"), key=lambda t: t["id"])
+    test = sorted((t for t in takes if t["split"] == "test" and t.get("heldout_captions")), key=lambda t: t["id"])
+    picked: dict[str, dict] = {}
+    for key in ("content", "style"):
+        for t in train:
+            if not any(p[key] == t[key] for p in picked.values()):
+                picked.setdefault(t["id"], {**t, "captions": t["captions"][:VOCABULARY_CAPTIONS_PER_TAKE]})
+    out = list(picked.values())
+    seen: set[str] = set()
+    for t in test:
+        if t["content"] not in seen:
+            seen.add(t["content"])
+            out.append(t)
+    return out
+
+
+def _vocabulary_doc(takes: list[dict], embed: Callable[[list[str]], np.ndarray]) -> dict:
+    """A vocabulary.json of a slice of the corpus (amd.vocabulary.build_vocabulary, thresholds calibrated on it)
+    and `understand` of a few prompts: held-out phrasings, outside-the-corpus prompts, bank captions, typed ones.
+
+    The prompt embeddings are rounded to multiples of 1/4096 before `understand` sees them: with int8 bank
+    values every float32 partial sum of the dot products is then exact (|sum| < 2^24 / 4096), so the expected
+    similarities do not depend on the BLAS build's summation order, and a port is held to the reference's own
+    numbers rather than to its rounding.
+    """
+    from .vocabulary import VOTE, bank_array, build_vocabulary, known_prompts, read_prompt_list, understand
+
+    sub = _vocabulary_takes(takes)
+    outside = read_prompt_list()
+    vocab = build_vocabulary(sub, embed, outside)
+    bank = vocab["bank"]["captions"]
+    known = known_prompts(sub)
+
+    def every(items: list[str]) -> list[str]:
+        step = max(1, len(items) // VOCABULARY_CASES_PER_KIND)
+        return items[::step][:VOCABULARY_CASES_PER_KIND]
+
+    kinds = [("held-out phrasing", every(known)), ("outside the corpus", every(outside)),
+             ("bank caption", [bank[i] for i in (0, len(bank) // 3, 2 * len(bank) // 3, len(bank) - 1)]),
+             ("typed", list(VOCABULARY_TYPED))]  # fmt: skip
+    prompts = [(kind, p) for kind, ps in kinds for p in ps]
+    q12 = np.rint(embed([p for _, p in prompts]).astype(np.float64) * VOCABULARY_GRID).astype(np.int64)
+    bank_q = bank_array(vocab)
+    cases = []
+    for (kind, prompt), q in zip(prompts, q12, strict=True):
+        emb = (q / VOCABULARY_GRID).astype(np.float32)  # exact: q is a small integer
+        sims = (bank_q.astype(np.float32) @ emb) / np.float32(127)
+        order = np.argsort(-sims, kind="stable")[:VOTE]
+        cases.append(
+            {
+                "kind": kind,
+                "prompt": prompt,
+                "embedding_q": q.tolist(),
+                "order": order.tolist(),
+                "similarities": [float(sims[i]) for i in order],
+                "understanding": understand(vocab, emb, bank_q),
+            }
+        )
+    return {
+        "contract": "model_export/amd/vocabulary.py (understand, similarities, badge)",
+        "tolerance": VOCABULARY_TOLERANCE,
+        "embedding_grid": VOCABULARY_GRID,
+        "vocabulary": vocab,
+        "cases": cases,
+    }
+
+
+def _same_vocabulary(old: dict, new: dict) -> bool:
+    """Whether a committed vocabulary.json vector file says the same as a fresh one, but for the last digit of the
+    text encoder (onnxruntime's int8 kernels differ per CPU, see _same_embeddings): the same card, captions and
+    prompts, bank and prompt grids within one step, thresholds within 2e-6."""
+    try:
+        ov, nv = old["vocabulary"], new["vocabulary"]
+        if ov["card"] != nv["card"] or ov["bank"]["captions"] != nv["bank"]["captions"]:
+            return False
+        if [(c["kind"], c["prompt"]) for c in old["cases"]] != [(c["kind"], c["prompt"]) for c in new["cases"]]:
+            return False
+        if any(abs(ov["thresholds"][k] - nv["thresholds"][k]) > 2e-6 for k in ("known", "unknown")):
+            return False
+        from .vocabulary import bank_array
+
+        if np.abs(bank_array(ov).astype(int) - bank_array(nv).astype(int)).max() > 1:
+            return False
+        oq = np.asarray([c["embedding_q"] for c in old["cases"]])
+        return bool(np.abs(oq - np.asarray([c["embedding_q"] for c in new["cases"]])).max() <= 1)
+    except (KeyError, TypeError, ValueError):
+        return False
+
+
+def write_vocabulary_vectors(out: Path, takes: list[dict]) -> Path:
+    from .text_encoder import EmbeddingCache
+
+    path = out / "vocabulary.json"
+    doc = _vocabulary_doc(takes, EmbeddingCache().get_many)
+    if path.is_file():
+        try:
+            if _same_vocabulary(json.loads(path.read_text()), doc):
+                return path
+        except ValueError:
+            pass  # unreadable: rewrite it
+    path.write_text(json.dumps(doc, separators=(",", ":")) + "\n")
+    return path
+
+
 def write_contract_vectors(out: Path) -> list[Path]:
     """The vectors made from fixed constants only (seeded noise, the sampling loop, the timeline): no corpus."""
     out.mkdir(parents=True, exist_ok=True)
@@ -543,4 +660,5 @@ def write_vectors(out: Path) -> list[Path]:
     seam = out / "seam_metrics.json"
     seam.write_text(json.dumps(_seam_metrics_doc(prepared, index, skeleton), separators=(",", ":")) + "\n")
     contract.extend(write_bvh_import_vectors(out, skeleton))  # bvh_namings.json, bvh_import.json
+    contract.append(write_vocabulary_vectors(out, index["takes"]))
     return [*contract, skel_path, f2j, seam]
