@@ -102,6 +102,54 @@ def test_S6_an_upload_that_is_not_octet_stream_or_audio_is_415_unread(music_api,
     assert_problem(_post(music_api, wav(click_track(120, duration_s=1.0)), headers), 415, "unsupported_media")
 
 
+# ------------------------------------------------------------------ U2: multipart uploads
+
+BOUNDARY = "amd-u2-boundary"
+
+
+def _multipart(parts: list[tuple[str, str | None, bytes]]) -> bytes:
+    """A multipart/form-data body of (field name, filename or None, content) parts, written by hand so that a
+    filename can hold what a client library would escape or refuse (`../`, NUL)."""
+    out = b""
+    for name, filename, content in parts:
+        disposition = f'form-data; name="{name}"' + (f'; filename="{filename}"' if filename is not None else "")
+        out += f"--{BOUNDARY}\r\nContent-Disposition: {disposition}\r\n".encode("utf-8", "surrogatepass")
+        if filename is not None:
+            out += b"Content-Type: audio/wav\r\n"
+        out += b"\r\n" + content + b"\r\n"
+    return out + f"--{BOUNDARY}--\r\n".encode()
+
+
+def _u2_cases(outside: Path) -> list[tuple[str, bytes]]:
+    track = wav(click_track(120, duration_s=1.0))
+    return [
+        ("no file", _multipart([("title", None, b"my track")])),
+        ("two files", _multipart([("file", "a.wav", track), ("file", "b.wav", track)])),
+        ("empty file", _multipart([("file", "empty.wav", b"")])),
+        ("dot-dot filename", _multipart([("file", "../../u2-escaped.wav", track)])),
+        ("absolute filename", _multipart([("file", str(outside / "u2-absolute.wav"), track)])),
+        ("NUL in filename", _multipart([("file", "a\0.wav", track)])),
+    ]
+
+
+@pytest.mark.parametrize("case", range(6), ids=[c[0] for c in _u2_cases(Path("/x"))])
+def test_U2_multipart_uploads_are_415_fast_and_no_filename_becomes_a_path(music_api, tmp_path, monkeypatch, case):
+    # The endpoint takes the track's raw bytes (OpenAPI says so): multipart is refused by its media type, and
+    # the same bytes sent as octet-stream fail the magic-byte check, as their first bytes are the boundary.
+    cwd = tmp_path / "cwd"  # the server runs in this process: a filename taken as a path would land near here
+    cwd.mkdir()
+    monkeypatch.chdir(cwd)
+    name, body = _u2_cases(tmp_path)[case]
+    before = set(tmp_path.rglob("*"))
+    for content_type in (f"multipart/form-data; boundary={BOUNDARY}", "application/octet-stream"):
+        r, took = _best_time(lambda ct=content_type: _post(music_api, body, {"content-type": ct}))
+        assert_problem(r, 415, "unsupported_media")
+        assert took < 0.100, f"{name} as {content_type}: {took * 1000:.1f} ms"
+        assert b"u2-" not in r.content and "u2-" not in str(r.headers)  # the filename is not echoed
+    assert set(tmp_path.rglob("*")) == before, "an upload wrote a file"
+    assert not (cwd / "../../u2-escaped.wav").resolve().exists()
+
+
 # ------------------------------------------------------------------ U5: truncated and lying files
 
 
