@@ -20,6 +20,7 @@ fi
 step "OpenAPI -> web/src/api/types.ts (regenerated, must equal the committed file)"; bash scripts/api-types.sh --check
 step "tsc, eslint, prettier"; npm run --silent lint:ts
 step "pytest"; pytest -q
+step "dependency audit (S9; a source that does not answer is SKIPPED, not a pass)"; python scripts/dependency_audit.py
 step "tiny model for vitest and playwright (python -m amd.tiny_model; e2e serves it)"
 rm -rf .cache/tiny-model && python -m amd.tiny_model .cache/tiny-model >/dev/null
 step "vitest"; npm run --silent test:vitest
