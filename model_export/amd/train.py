@@ -10,6 +10,11 @@ Examples (TRAIN split only; VAL for the validation loss):
 - a consecutive pair of windows of one take: prev = the previous window's last `prev_frames` frames;
 - a compound pair (index.json "compound_pairs", compound.npz, once prepare writes them): prev from take A,
   current from take B, each with its own captions.
+The per-frame slot (issue 7, DESIGN.md section 9): a dance take's current segment carries the take's own beat
+signal (amd.core.beats.motion_beat_signal of its joints, cut from the whole take) with probability p_music and
+is masked otherwise, as every other example is — so the music condition is learned from the dance itself and
+text-only generation (mask 0) stays what it was. dance_repeat > 1 draws each dance example that many times per
+epoch (dance is ~4 % of the windows). init_from starts a fine-tune from another run's EMA weights.
 Every current segment may be cropped (crop_prob) to a random length of 40..its own in units of 4, so all
 lengths are seen; crops that follow a previous motion keep their start. Batches hold segments of similar
 length (sorted within groups of batches) so little compute goes to padding.
@@ -49,6 +54,7 @@ from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DistributedSampler
 from tqdm import tqdm
 
+from .core.beats import N_CHANNELS as N_MUSIC
 from .core.sampler import NUM_TRAIN_TIMESTEPS, alphas_cumprod
 from .core.skeleton import N_FEATURES
 from .data.corpus import REPO_ROOT
@@ -98,6 +104,9 @@ class TrainConfig:
     w_foot_sliding: float = 25.0
     # conditioning
     p_uncond: float = 0.1
+    p_music: float = 0.0  # a dance example carries its beat signal with this probability (0: the slot stays empty)
+    dance_repeat: int = 1  # each dance example is drawn this many times per epoch
+    init_from: str = ""  # a checkpoint (ckpt.pt) whose EMA weights start this run: a fine-tune; "" = random init
     # data
     data_dir: str = ""  # a prepared folder; "" = amd.data.prepare.prepared_dir()
     embedding_cache: str = ""  # the caption embedding SQLite file; "" = the text encoder's default
@@ -214,6 +223,8 @@ class MotionData:
     """
 
     features: np.ndarray  # (rows, 263) float32, normalised
+    music: np.ndarray  # (rows, 4) float32: the beat signal of dance takes' rows (zeros elsewhere)
+    music_rows: np.ndarray  # (rows,) bool: the rows whose `music` is a signal (dance takes with >= 2 beats)
     mean: np.ndarray
     std: np.ndarray
     text: np.ndarray  # (captions, 384) float32 unit vectors, rows of all_captions(takes)
@@ -301,10 +312,38 @@ def load_data(cfg: TrainConfig, prepared: Path, text: np.ndarray | None = None) 
         r0 = base + e["feature_range"][0] + e["prev_len"]
         ex[e["split"]].append((r0, e["cur_len"], e["b"], r0, min(p, e["prev_len"]), e["a"], 0))
     examples = {k: np.array(v, dtype=np.int64).reshape(-1, 7) for k, v in ex.items()}
-    return MotionData(features, mean, std, text, take_captions, heldout, takes, examples, prepared.name, hashes)
+    music, music_rows = dance_beat_signals(prepared, takes, len(features))
+    return MotionData(
+        features, music, music_rows, mean, std, text, take_captions, heldout, takes, examples, prepared.name, hashes
+    )
 
 
-# A spec is one drawn example: (cur_row, cur_len, prev_end, prev_len, text_cur, text_prev); text -1 = null.
+def dance_beat_signals(prepared: Path, takes: list[dict], rows: int) -> tuple[np.ndarray, np.ndarray]:
+    """The beat signal of every dance take from its own joints, laid on the take's feature rows.
+
+    Feature row i of a take is joint frame i (the features hold T - 1 frames: the last joint frame only gives
+    the last velocity), so the take's signal over its T joint frames is cut to the feature rows."""
+    from .core.beats import motion_beat_signal
+    from .data.labels import DANCE
+
+    music = np.zeros((rows, N_MUSIC), np.float32)
+    ok = np.zeros(rows, bool)
+    dance = [t for t in takes if t["content"] == DANCE]
+    if not dance:
+        return music, ok
+    with np.load(prepared / "motion.npz") as m:
+        joints = m["joints"]
+    for t in dance:
+        (f0, f1), (j0, j1) = t["feature_range"], t["joint_range"]
+        signal = motion_beat_signal(joints[j0:j1])
+        n = f1 - f0
+        music[f0:f1] = signal.channels[:n]
+        ok[f0:f1] = signal.mask[:n] > 0
+    return music, ok
+
+
+# A spec is one drawn example: (cur_row, cur_len, prev_end, prev_len, text_cur, text_prev, music); text -1 = null,
+# music 1 = the current segment carries its beat signal.
 def draw_spec(data: MotionData, ex: np.ndarray, cfg: TrainConfig, rng: np.random.Generator, train: bool) -> list[int]:
     cur_row, cur_len, cur_take, prev_end, prev_len, prev_take, splittable = (int(v) for v in ex)
     p = cfg.prev_frames
@@ -321,7 +360,9 @@ def draw_spec(data: MotionData, ex: np.ndarray, cfg: TrainConfig, rng: np.random
     if train and rng.random() < cfg.p_uncond:
         text_cur = -1
     text_prev = int(rng.choice(data.take_captions[prev_take])) if prev_len > 0 else -1
-    return [cur_row, cur_len, prev_end, prev_len, text_cur, text_prev]
+    # Drawn only where it can be on, so configs without music draw exactly the numbers they always drew.
+    music = int(cfg.p_music > 0 and bool(data.music_rows[cur_row]) and rng.random() < cfg.p_music)
+    return [cur_row, cur_len, prev_end, prev_len, text_cur, text_prev, music]
 
 
 def epoch_batches(
@@ -334,6 +375,9 @@ def epoch_batches(
     """
     bs = batch_size or cfg.batch_size
     examples = data.examples["train"]
+    if cfg.dance_repeat > 1:
+        dance = examples[data.music_rows[examples[:, 0]]]
+        examples = np.concatenate([examples, *[dance] * (cfg.dance_repeat - 1)])
     shard: Any = range(len(examples))  # the sampler needs only len()
     sampler: DistributedSampler = DistributedSampler(shard, num_replicas=world, rank=rank, shuffle=True, seed=cfg.seed)
     sampler.set_epoch(epoch)
@@ -355,7 +399,7 @@ def validation_specs(data: MotionData, cfg: TrainConfig) -> np.ndarray:
     examples = data.examples["val"]
     if len(examples) > cfg.val_items:
         examples = examples[np.sort(rng.choice(len(examples), cfg.val_items, replace=False))]
-    specs = np.array([draw_spec(data, e, cfg, rng, train=False) for e in examples], dtype=np.int64).reshape(-1, 6)
+    specs = np.array([draw_spec(data, e, cfg, rng, train=False) for e in examples], dtype=np.int64).reshape(-1, 7)
     return specs[np.argsort(specs[:, 1], kind="stable")]
 
 
@@ -368,8 +412,13 @@ def collate(data: MotionData, specs: np.ndarray, cfg: TrainConfig) -> dict[str, 
     prev_mask = np.zeros((b, p), np.float32)
     text_cur = np.zeros((b, TEXT_DIM), np.float32)
     text_prev = np.zeros((b, TEXT_DIM), np.float32)
-    for i, (cur_row, cur_len, prev_end, prev_len, tc, tp) in enumerate(specs.tolist()):
+    music = np.zeros((b, f, cfg.n_music), np.float32)
+    music_mask = np.zeros((b, f), np.float32)
+    for i, (cur_row, cur_len, prev_end, prev_len, tc, tp, mu) in enumerate(specs.tolist()):
         x0[i, :cur_len] = data.features[cur_row : cur_row + cur_len]
+        if mu:
+            music[i, :cur_len] = data.music[cur_row : cur_row + cur_len]
+            music_mask[i, :cur_len] = data.music_rows[cur_row : cur_row + cur_len]
         if prev_len > 0:
             prev[i, p - prev_len :] = data.features[prev_end - prev_len : prev_end]  # right-aligned
             prev_mask[i, p - prev_len :] = 1.0
@@ -384,8 +433,8 @@ def collate(data: MotionData, specs: np.ndarray, cfg: TrainConfig) -> dict[str, 
         "text_prev": torch.from_numpy(text_prev),
         "text_cur": torch.from_numpy(text_cur),
         "length": torch.from_numpy(specs[:, 1].copy()),
-        "music": torch.zeros(b, f, cfg.n_music),
-        "music_mask": torch.zeros(b, f),
+        "music": torch.from_numpy(music),
+        "music_mask": torch.from_numpy(music_mask),
     }
 
 
@@ -669,7 +718,13 @@ def _train(
     # --- the duration network (small: rank 0 fits it once per out folder)
     if main:
         out.mkdir(parents=True, exist_ok=True)
-        if not (resume and (out / "duration.pt").is_file()):
+        init_duration = _init_path(cfg).parent / "duration.pt" if cfg.init_from else None
+        if resume and (out / "duration.pt").is_file():
+            pass
+        elif init_duration is not None and init_duration.is_file():  # a fine-tune keeps its parent's E_D
+            _atomic_save(torch.load(init_duration, map_location="cpu", weights_only=False), out / "duration.pt")
+            log(f"duration E_D taken from {init_duration}")
+        else:
             d = fit_duration(data, cfg, device, quiet)
             _atomic_save(d, out / "duration.pt")
             figures = {k: v for k, v in d.items() if k != "state"}
@@ -706,6 +761,18 @@ def _train(
         if use_cuda and "cuda" in rng:
             torch.cuda.set_rng_state(rng["cuda"], device)
         log(f"resumed {ckpt_path} at step {step} ({samples} samples)")
+    elif cfg.init_from:
+        parent = load_checkpoint(_init_path(cfg))
+        if parent.get("data_key") != prepared.name:
+            raise ValueError(
+                f"init_from {cfg.init_from} was trained on prepared data {parent.get('data_key')}, the current "
+                f"one is {prepared.name}: a fine-tune needs the data its parent saw"
+            )
+        if parent["denoiser"] != dcfg.to_dict():
+            raise ValueError(f"init_from {cfg.init_from}: its denoiser {parent['denoiser']} is not this config's")
+        raw_model.load_state_dict(parent["ema"])
+        ema.load_state_dict(parent["ema"])
+        log(f"fine-tune from {cfg.init_from} (step {parent['step']}, {parent['samples']} samples): its EMA weights")
     model: torch.nn.Module = raw_model
     if world > 1:
         model = DistributedDataParallel(raw_model, device_ids=[local_rank] if use_cuda else None)
@@ -895,6 +962,12 @@ def _train(
             flush=True,
         )
     return summary
+
+
+def _init_path(cfg: TrainConfig) -> Path:
+    """init_from as given, or relative to the repository root (configs are run from anywhere)."""
+    path = Path(cfg.init_from)
+    return path if path.is_absolute() else REPO_ROOT / path
 
 
 def _check_resumable(ckpt: dict, cfg: TrainConfig, prepared: Path, path: Path) -> None:

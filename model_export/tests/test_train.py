@@ -182,7 +182,7 @@ def test_epoch_batches_are_sharded_deterministic_whole_units_and_continuous(cfg)
 def test_collate_right_aligns_short_previous_motion_and_zeroes_null_text(cfg):
     data = load_data(cfg, Path(cfg.data_dir))
     p = cfg.prev_frames
-    specs = np.array([[100, 44, 100, 4, 0, 1], [300, 40, 0, 0, -1, -1]])
+    specs = np.array([[100, 44, 100, 4, 0, 1, 0], [300, 40, 0, 0, -1, -1, 0]])
     b = collate(data, specs, cfg)
     assert b["x0"].shape == (2, 44, N_FEATURES) and b["length"].tolist() == [44, 40]
     assert b["prev_mask"][0].tolist() == [0.0] * (p - 4) + [1.0] * 4
@@ -190,6 +190,64 @@ def test_collate_right_aligns_short_previous_motion_and_zeroes_null_text(cfg):
     assert torch.all(b["prev_motion"][1] == 0) and torch.all(b["x0"][1, 40:] == 0)
     assert torch.all(b["text_cur"][1] == 0) and torch.all(b["text_prev"][1] == 0)
     assert abs(float(b["text_cur"][0].norm()) - 1) < 1e-4
+    assert torch.all(b["music"] == 0) and torch.all(b["music_mask"] == 0)  # no music flag: the slot stays empty
+
+
+def _with_dance(cfg, content: str = "jump"):
+    """The synthetic data with one content relabelled dance, its rows' beat signal computed as training does."""
+    from amd.train import dance_beat_signals
+
+    data = load_data(cfg, Path(cfg.data_dir))
+    takes = [t | {"content": "dance"} if t["content"] == content else t for t in data.takes]
+    music, rows = dance_beat_signals(Path(cfg.data_dir), takes, len(data.features))
+    return dataclasses.replace(data, takes=takes, music=music, music_rows=rows)
+
+
+def test_dance_rows_carry_their_beat_signal_only_when_drawn(cfg):
+    from amd.core.beats import motion_beat_signal
+
+    data = load_data(cfg, Path(cfg.data_dir))
+    assert not data.music_rows.any() and not data.music.any()  # no dance take: an empty slot everywhere
+    danced = _with_dance(cfg)
+    jump = next(t for t in danced.takes if t["content"] == "dance")
+    (f0, f1), (j0, j1) = jump["feature_range"], jump["joint_range"]
+    with np.load(Path(cfg.data_dir) / "motion.npz") as m:
+        want = motion_beat_signal(m["joints"][j0:j1])
+    assert danced.music_rows[f0:f1].all() and danced.music_rows.sum() == sum(
+        t["feature_range"][1] - t["feature_range"][0] for t in danced.takes if t["content"] == "dance"
+    )
+    np.testing.assert_allclose(danced.music[f0:f1], want.channels[: f1 - f0], atol=1e-6)
+
+    on = dataclasses.replace(cfg, p_music=1.0, dance_repeat=3)
+    specs = np.concatenate(epoch_batches(danced, on, 0))
+    dance_spec = danced.music_rows[specs[:, 0]]
+    assert specs[dance_spec, 6].all() and not specs[~dance_spec, 6].any()
+    n_dance_examples = int(danced.music_rows[danced.examples["train"][:, 0]].sum())
+    assert len(specs) == len(danced.examples["train"]) + 2 * n_dance_examples  # drawn dance_repeat times
+    row = specs[dance_spec][0]
+    b = collate(danced, row[None], on)
+    n = int(row[1])
+    np.testing.assert_array_equal(b["music"][0, :n].numpy(), danced.music[row[0] : row[0] + n])
+    assert b["music_mask"][0, :n].all()
+    # p_music 0 (every config before issue 7): the flag is never drawn, the specs are what they always were
+    off = np.concatenate(epoch_batches(danced, cfg, 0))
+    assert not off[:, 6].any()
+    np.testing.assert_array_equal(off, np.concatenate(epoch_batches(load_data(cfg, Path(cfg.data_dir)), cfg, 0)))
+
+
+def test_a_fine_tune_starts_from_its_parents_ema_and_keeps_its_duration_network(cfg, tmp_path):
+    train(dataclasses.replace(cfg, max_steps=2), tmp_path / "parent", quiet=True)
+    parent = load_checkpoint(tmp_path / "parent" / "ckpt.pt")
+    # lr 0: one step leaves the weights where they started, so the child's weights are the parent's EMA
+    child_cfg = dataclasses.replace(cfg, init_from=str(tmp_path / "parent" / "ckpt.pt"), lr=0.0, p_music=0.5)
+    train(dataclasses.replace(child_cfg, max_steps=1), tmp_path / "child", quiet=True)
+    child = load_checkpoint(tmp_path / "child" / "ckpt.pt")
+    assert child["step"] == 1
+    for k, v in parent["ema"].items():
+        torch.testing.assert_close(child["model"][k], v, rtol=0, atol=0)
+    assert (tmp_path / "child" / "duration.pt").read_bytes() == (tmp_path / "parent" / "duration.pt").read_bytes()
+    with pytest.raises(ValueError, match="denoiser"):
+        train(dataclasses.replace(child_cfg, width=cfg.width * 2, max_steps=1), tmp_path / "wide", quiet=True)
 
 
 def test_a_few_steps_reduce_the_loss_on_a_fixed_batch(cfg):
