@@ -3,6 +3,8 @@
 // figures measured here, around the whole request.
 import type { FromWorker, GenerateDone, LoadDone, ToWorker } from './protocol';
 import { generateOnServer } from './serverBackend';
+import type { VocabularyInfo } from '../vocab/feedback';
+import type { Understanding } from '../vocab/vocabulary';
 import {
   GenerationError,
   type DurationSuggestion,
@@ -152,6 +154,18 @@ class WorkerGenerator implements Generator {
   async suggestDuration(prompt: string): Promise<DurationSuggestion> {
     await this.load();
     return this.request<DurationSuggestion>({ type: 'suggestDuration', id: this.nextId++, prompt });
+  }
+
+  // Prompt feedback runs in the worker whichever backend generates: it needs only the text encoder and
+  // vocabulary.json, which the page loads either way.
+  async understand(prompt: string): Promise<Understanding | null> {
+    await this.load();
+    return this.request<Understanding | null>({ type: 'understand', id: this.nextId++, prompt });
+  }
+
+  async vocabulary(): Promise<VocabularyInfo | null> {
+    await this.load();
+    return this.request<VocabularyInfo | null>({ type: 'vocabulary', id: this.nextId++ });
   }
 
   async generate(spec: TimelineSpec, options: GenerateOptions = {}): Promise<GeneratedClip> {

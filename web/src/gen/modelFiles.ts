@@ -17,6 +17,10 @@ export const MODEL_FILE_NAMES = [
   'tokenizer.json',
 ] as const;
 export type ModelFileName = (typeof MODEL_FILE_NAMES)[number];
+/** Files an export may lack (older exports): fetched and checked like the rest when the index lists them. */
+export const OPTIONAL_MODEL_FILE_NAMES = ['vocabulary.json'] as const;
+export type OptionalModelFileName = (typeof OPTIONAL_MODEL_FILE_NAMES)[number];
+type AnyModelFileName = ModelFileName | OptionalModelFileName;
 
 export interface ModelFileEntry {
   url: string;
@@ -27,12 +31,20 @@ export interface ModelFileEntry {
 export interface ModelsIndex {
   version: string;
   manifest: Record<string, unknown>;
-  files: Record<ModelFileName, ModelFileEntry>;
+  files: Record<ModelFileName, ModelFileEntry> & Partial<Record<OptionalModelFileName, ModelFileEntry>>;
+}
+
+/** The bytes of every file of an index: the required ones, and the optional ones it lists. */
+export type ModelFileBytes = Record<ModelFileName, Uint8Array> &
+  Partial<Record<OptionalModelFileName, Uint8Array>>;
+
+function fileNames(index: ModelsIndex): AnyModelFileName[] {
+  return [...MODEL_FILE_NAMES, ...OPTIONAL_MODEL_FILE_NAMES.filter((n) => index.files[n] !== undefined)];
 }
 
 /** Bytes so far over the whole set; MB = 10^6 bytes. */
 export interface FetchProgress {
-  file: ModelFileName;
+  file: AnyModelFileName;
   loaded: number;
   total: number;
   fromCache: boolean;
@@ -64,9 +76,10 @@ export function parseModelsIndex(data: unknown): ModelsIndex {
   if (typeof version !== 'string' || version === '') return bad('"version" must be a non-empty string');
   if (!isRecord(manifest)) return bad('"manifest" must be an object');
   if (!isRecord(files)) return bad('"files" must be an object');
-  const out: Partial<Record<ModelFileName, ModelFileEntry>> = {};
-  for (const name of MODEL_FILE_NAMES) {
+  const out: Partial<Record<AnyModelFileName, ModelFileEntry>> = {};
+  for (const name of [...MODEL_FILE_NAMES, ...OPTIONAL_MODEL_FILE_NAMES]) {
     const f = files[name];
+    if (f === undefined && (OPTIONAL_MODEL_FILE_NAMES as readonly string[]).includes(name)) continue;
     if (!isRecord(f)) return bad(`files["${name}"] is missing`);
     const { url, bytes, sha384 } = f;
     if (typeof url !== 'string' || typeof bytes !== 'number' || !Number.isInteger(bytes) || bytes < 0) {
@@ -76,7 +89,7 @@ export function parseModelsIndex(data: unknown): ModelsIndex {
       return bad(`files["${name}"].sha384 is not sha384-<base64>`);
     out[name] = { url, bytes, sha384 };
   }
-  return { version, manifest, files: out as Record<ModelFileName, ModelFileEntry> };
+  return { version, manifest, files: out as ModelsIndex['files'] };
 }
 
 /** "sha384-<base64>" of some bytes. */
@@ -152,15 +165,17 @@ export async function fetchModelsIndex(base: string, fetchFn: FetchFn): Promise<
 export async function fetchModelFiles(
   index: ModelsIndex,
   options: FetchModelOptions,
-): Promise<Record<ModelFileName, Uint8Array>> {
+): Promise<ModelFileBytes> {
   const { base, cache, onProgress, fetchFn } = options;
-  const total = MODEL_FILE_NAMES.reduce((sum, name) => sum + index.files[name].bytes, 0);
+  const names = fileNames(index);
+  const entryOf = (name: AnyModelFileName): ModelFileEntry => index.files[name] as ModelFileEntry;
+  const total = names.reduce((sum, name) => sum + entryOf(name).bytes, 0);
   let loaded = 0;
-  const out: Partial<Record<ModelFileName, Uint8Array>> = {};
+  const out: Partial<Record<AnyModelFileName, Uint8Array>> = {};
   const keep = new Set<string>();
 
-  for (const name of MODEL_FILE_NAMES) {
-    const entry = index.files[name];
+  for (const name of names) {
+    const entry = entryOf(name);
     const url = new URL(entry.url, base).href;
     const key = cacheKey(url, entry);
     keep.add(key);
@@ -225,5 +240,5 @@ export async function fetchModelFiles(
       if (!keep.has(request.url)) await cache.delete(request.url);
     }
   }
-  return out as Record<ModelFileName, Uint8Array>;
+  return out as ModelFileBytes;
 }

@@ -6,7 +6,8 @@ import { parseSkeleton, type Skeleton } from '../core/skeleton';
 import type { ModelOutput } from '../core/sampler';
 import { PromptEmbedder, EMBEDDING_DIM } from '../text/embed';
 import { PromptTokenizer } from '../text/tokenizer';
-import type { ModelFileName, ModelsIndex } from './modelFiles';
+import { parseVocabulary, type Vocabulary } from '../vocab/vocabulary';
+import type { ModelFileBytes, ModelFileName, ModelsIndex } from './modelFiles';
 import { GenerationError, type DurationSuggestion, type SamplingDefaults } from './types';
 
 /** E_D's classes: class c is (c + MIN_UNITS) units of UNIT_FRAMES frames (amd.model.duration). */
@@ -215,6 +216,19 @@ export interface LoadedModels {
   embedder: PromptEmbedder;
   duration: DurationNet;
   denoiser: DenoiserStep;
+  /** What the model knows (vocabulary.json), or null: an older export, or a file that does not parse. */
+  vocabulary: Vocabulary | null;
+}
+
+// Prompt feedback is an aid, not a need: a vocabulary that does not parse leaves generation working and
+// shows no badge (rather than a wrong one). Its bytes were hash-checked like every other file's.
+function readVocabulary(bytes: Uint8Array | undefined): Vocabulary | null {
+  if (bytes === undefined) return null;
+  try {
+    return parseVocabulary(JSON.parse(new TextDecoder().decode(bytes)));
+  } catch {
+    return null;
+  }
 }
 
 function json(bytes: Uint8Array, file: ModelFileName): unknown {
@@ -225,10 +239,7 @@ function json(bytes: Uint8Array, file: ModelFileName): unknown {
   }
 }
 
-export async function buildModels(
-  index: ModelsIndex,
-  files: Record<ModelFileName, Uint8Array>,
-): Promise<LoadedModels> {
+export async function buildModels(index: ModelsIndex, files: ModelFileBytes): Promise<LoadedModels> {
   const { denoiser: shape, sampling } = readManifest(index.manifest);
   let skeleton: Skeleton;
   try {
@@ -261,5 +272,6 @@ export async function buildModels(
     embedder: new PromptEmbedder(text, tokenizer),
     duration,
     denoiser,
+    vocabulary: readVocabulary(files['vocabulary.json']),
   };
 }

@@ -1,6 +1,8 @@
 // The browser generation API: what the studio UI sees of generation. A `Generator` is a main-thread facade
 // over a worker (browser backend: onnxruntime-web, the sampler in TypeScript) or over POST /api/generate
 // (server backend); both return the same clip. The UI never touches onnxruntime (CONVENTIONS.md).
+import type { VocabularyInfo } from '../vocab/feedback';
+import type { Understanding } from '../vocab/vocabulary';
 
 /** Where the denoiser runs. */
 export type GenBackend = 'browser' | 'server';
@@ -182,6 +184,10 @@ export interface Generator {
   load(onProgress?: (progress: LoadProgress) => void): Promise<ModelInfo>;
   suggestDuration(prompt: string): Promise<DurationSuggestion>;
   generate(spec: TimelineSpec, options?: GenerateOptions): Promise<GeneratedClip>;
+  /** What the model makes of a valid prompt (issue 8); null: the model has no vocabulary. In the worker. */
+  understand?(prompt: string): Promise<Understanding | null>;
+  /** The vocabulary card and the ready timelines; null: the model has no vocabulary. */
+  vocabulary?(): Promise<VocabularyInfo | null>;
   /** Cancels the running generate, if any (its promise rejects with 'cancelled'). */
   cancel(): void;
   /** Ends the worker. */

@@ -5,8 +5,21 @@ import { GenerationEngine } from './engine';
 import { fetchNoStore, openModelCache } from './modelCache';
 import { clipTransfer, type FromWorker, type ToWorker, type WireError } from './protocol';
 import { GenerationError } from './types';
+import { PromptFeedback } from '../vocab/feedback';
 
 const engine = new GenerationEngine();
+let feedback: PromptFeedback | null = null;
+
+/** Prompt feedback over the loaded model's vocabulary; null when the model has none. */
+function promptFeedback(): PromptFeedback | null {
+  const m = engine.loaded;
+  if (m === null) throw new GenerationError('browser_failed', 'the model is not loaded yet', 'browser');
+  if (m.vocabulary === null) return null;
+  if (feedback?.vocabulary !== m.vocabulary) {
+    feedback = new PromptFeedback(m.vocabulary, (text) => m.embedder.embed(text));
+  }
+  return feedback;
+}
 const cancelled = new Set<number>();
 // Requests run one at a time, in order: the sessions are not re-entrant. Cancels bypass the queue.
 let queue: Promise<void> = Promise.resolve();
@@ -80,6 +93,15 @@ async function handle(msg: ToWorker): Promise<void> {
         },
         clipTransfer(result.clip),
       );
+      return;
+    }
+    case 'understand': {
+      const f = promptFeedback();
+      post({ type: 'done', id: msg.id, result: f === null ? null : await f.understand(msg.prompt) });
+      return;
+    }
+    case 'vocabulary': {
+      post({ type: 'done', id: msg.id, result: promptFeedback()?.info() ?? null });
       return;
     }
     case 'cancel':

@@ -18,6 +18,8 @@ import {
   type ModelInfo,
   type TimelineSpec,
 } from '../gen/types';
+import type { VocabularyInfo } from '../vocab/feedback';
+import type { Understanding } from '../vocab/vocabulary';
 import { firstChangedBlock } from './timeline';
 
 export type ModelState =
@@ -143,6 +145,16 @@ export class GenerationSession {
 
   suggestDuration(prompt: string): ReturnType<Generator['suggestDuration']> {
     return this.generator.suggestDuration(prompt);
+  }
+
+  /** Prompt feedback (issue 8); null when the generator or the model has none. */
+  understand(prompt: string): Promise<Understanding | null> {
+    return this.generator.understand?.(prompt) ?? Promise.resolve(null);
+  }
+
+  /** The vocabulary card and ready timelines; null when the generator or the model has none. */
+  vocabulary(): Promise<VocabularyInfo | null> {
+    return this.generator.vocabulary?.() ?? Promise.resolve(null);
   }
 
   /**
