@@ -1,4 +1,4 @@
-import type { DragEvent, KeyboardEvent } from 'react';
+import type { DragEvent, KeyboardEvent, ReactNode } from 'react';
 import type { BlockField } from '../timeline/problems';
 import type { Block } from '../timeline/timeline';
 import { DurationField } from './DurationField';
@@ -24,12 +24,24 @@ interface Props {
   progress: number | null;
   playing: boolean;
   actions: BlockActions;
+  /** What the model makes of the prompt (PromptFeedback.tsx), shown under it; absent while there is none. */
+  feedback?: ReactNode;
 }
 
 const DRAG_TYPE = 'application/x-amd-block';
 
 /** One prompt block: prompt, duration, seed, and its place in the timeline (drag or buttons/keys). */
-export function BlockCard({ block, index, count, canAdd, errors, progress, playing, actions }: Props) {
+export function BlockCard({
+  block,
+  index,
+  count,
+  canAdd,
+  errors,
+  progress,
+  playing,
+  actions,
+  feedback,
+}: Props) {
   const n = index + 1;
   const promptId = `prompt-${block.id}`;
   const seedId = `seed-${block.id}`;
@@ -122,6 +134,7 @@ export function BlockCard({ block, index, count, canAdd, errors, progress, playi
             {errors.prompt}
           </p>
         )}
+        {errors.prompt === undefined && feedback}
       </div>
       <DurationField
         block={block}

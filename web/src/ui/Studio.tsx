@@ -45,6 +45,10 @@ import { useDurationSuggestions } from './useDurationSuggestions';
 import { useKeyboardShortcuts } from './useKeyboardShortcuts';
 import { usePlayingBlock } from './usePlayingBlock';
 import { ViewerCanvas } from './ViewerCanvas';
+import type { VocabularyInfo } from '../vocab/feedback';
+import { blockFeedback, usePromptFeedback } from './PromptFeedback';
+import { Suggestions } from './Suggestions';
+import { VocabularyPanel } from './VocabularyPanel';
 
 interface Props {
   data: StudioData;
@@ -167,6 +171,21 @@ export function Studio({ data, store, session, startMessage }: Props) {
   }, [viewer, session, skeleton, feet]);
 
   useKeyboardShortcuts(viewer?.playhead ?? null, store);
+
+  // What the model knows (issue 8): per-block prompt feedback and the vocabulary card, both from the worker.
+  const feedback = usePromptFeedback(timeline, session, info !== null);
+  const [vocabulary, setVocabulary] = useState<VocabularyInfo | null | undefined>(undefined);
+  useEffect(() => {
+    if (info === null) return;
+    let live = true;
+    session.vocabulary().then(
+      (v) => live && setVocabulary(v),
+      () => live && setVocabulary(null),
+    );
+    return () => {
+      live = false;
+    };
+  }, [session, info]);
   const playingBlock = usePlayingBlock(
     source.kind === 'generated' ? (viewer?.playhead ?? null) : null,
     strip?.segments ?? null,
@@ -259,6 +278,8 @@ export function Studio({ data, store, session, startMessage }: Props) {
     undo: () => store.undo(),
     redo: () => store.redo(),
   };
+  // A suggested caption replaces the prompt as its own undo step (not merged into the typing before it).
+  const pickCaption = (i: number, caption: string): void => edit((t) => setPrompt(t, i, caption));
 
   const onShare = async (): Promise<void> => {
     if (spec === null || !problems.ok) return;
@@ -393,12 +414,17 @@ export function Studio({ data, store, session, startMessage }: Props) {
           onBackend={onBackend}
           onUseOther={onUseOther}
         />
+        <VocabularyPanel info={vocabulary} />
+        {timeline.blocks.length === 0 && (
+          <Suggestions ready={vocabulary?.ready ?? []} onPick={(t) => store.replace(t)} />
+        )}
         <TimelinePanel
           timeline={timeline}
           problems={problems}
           canAdd={canAdd(timeline, LIMITS)}
           canUndo={canUndo}
           canRedo={canRedo}
+          feedback={(block, i) => blockFeedback(feedback, block, i, (c) => pickCaption(i, c))}
           progress={progress}
           playingBlock={source.kind === 'generated' && !stale ? playingBlock : -1}
           readouts={stale ? null : readouts}

@@ -1,7 +1,7 @@
-import { Fragment } from 'react';
+import { Fragment, type ReactNode } from 'react';
 import type { TimelineProblems } from '../timeline/problems';
 import type { SeamReadout, SeamReference } from '../timeline/seamMetrics';
-import type { Timeline } from '../timeline/timeline';
+import type { Block, Timeline } from '../timeline/timeline';
 import { BlockCard, type BlockActions } from './BlockCard';
 import { SeamControl } from './SeamControl';
 
@@ -16,6 +16,8 @@ interface Props {
   playingBlock: number;
   readouts: readonly SeamReadout[] | null;
   reference: SeamReference;
+  /** Prompt feedback under each block's prompt (issue 8). */
+  feedback?: (block: Block, index: number) => ReactNode;
   actions: BlockActions & {
     add: () => void;
     mode: (seam: number, mode: string) => void;
@@ -73,6 +75,7 @@ export function TimelinePanel(props: Props) {
               progress={progress?.[i] ?? null}
               playing={props.playingBlock === i}
               actions={actions}
+              feedback={props.feedback?.(block, i)}
             />
           </Fragment>
         ))}
