@@ -39,6 +39,7 @@ ItemCode = Literal[
     "unknown_mode",
     "total_too_long",
     "invalid_motion",
+    "invalid_music",
 ]
 
 

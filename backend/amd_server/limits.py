@@ -79,6 +79,25 @@ class ClipIdLimits(_Strict):
     last_chars: str
 
 
+class TimeRange(_Strict):
+    min: float
+    max: float
+
+
+class MusicLimits(_Strict):
+    """The spec's optional `music` (the track's analysis, issue 7): amd.core.music reads these."""
+
+    title_max_code_points: int = Field(description="code points, no control characters")
+    tempo_bpm: TimeRange
+    time_s: TimeRange = Field(description="beat and downbeat times, seconds from the clip's start")
+    max_beats: int
+    max_downbeats: int
+    onset_fps: int
+    onset_max_frames: int
+    onset_levels: int = Field(description="Q: the accent is quantised to the integers 0..Q")
+    time_decimals: int = Field(description="beat times are rounded to 10^-time_decimals s")
+
+
 class Limits(_Strict):
     source: str
     prompt: PromptLimits
@@ -99,6 +118,7 @@ class Limits(_Strict):
     pool: PoolLimits
     rate_per_ip: RateLimits
     clip_id: ClipIdLimits
+    music: MusicLimits
 
     @property
     def steps_per_second(self) -> int:

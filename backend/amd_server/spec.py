@@ -1,8 +1,11 @@
 """The timeline spec, shared by the clip store, the generate endpoint and the studio's share link.
 
-    {"version": 1, "model": str, "blocks": [{"prompt": str, "duration_s": number, "seed": int}], "modes": [str]}
+    {"version": 1, "model": str, "blocks": [{"prompt": str, "duration_s": number, "seed": int}], "modes": [str],
+     "music": {...} (optional)}
 
-`modes` has one entry per seam (blocks - 1). The validator is a plain function over parsed JSON, ported line
+`modes` has one entry per seam (blocks - 1). `music` is the track's analysis (issue 7); its rules and checks are
+`amd.core.music` (`music_violations`, codes `schema_violation` and `invalid_music`), called from here so the
+server and `amd generate` share one definition. The validator is a plain function over parsed JSON, ported line
 for line to the studio's TypeScript; both are held to `testdata/spec_vectors.json`. Its rules, beyond
 RELIABILITY.md section 2:
 
@@ -15,7 +18,8 @@ RELIABILITY.md section 2:
 - Blocks past the block limit, and modes past the seam limit, are not examined (the timeline is refused
   anyway and the error list stays bounded). The total is checked only when the block count is within the
   limits and every duration is valid; it is summed in whole steps, so it is exact.
-- Errors come in a fixed order (missing and unknown members of an object first), each pair once.
+- Errors come in a fixed order (missing and unknown members of an object first), each pair once; music's
+  come last.
 
 The pydantic models at the end describe the same shape for OpenAPI only; they are not the validator.
 """
@@ -25,8 +29,9 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Mapping, Sequence
-from typing import Annotated, Any
+from typing import Annotated, Any, cast
 
+from amd.core.music import music_violations
 from pydantic import BaseModel, ConfigDict, Field
 
 from .errors import ItemCode, Violation
@@ -34,6 +39,7 @@ from .limits import Limits
 
 SPEC_VERSION = 1
 SPEC_MEMBERS = ("version", "model", "blocks", "modes")
+SPEC_OPTIONAL = ("music",)
 BLOCK_MEMBERS = ("prompt", "duration_s", "seed")
 CLIP_MEMBERS = ("spec", "motion")
 MOTION_MEMBERS = ("fps", "joints")
@@ -62,11 +68,11 @@ class _Collector:
         if v not in self.items:
             self.items.append(v)
 
-    def members(self, doc: Mapping[str, Any], names: Sequence[str], at: str) -> None:
+    def members(self, doc: Mapping[str, Any], names: Sequence[str], at: str, optional: Sequence[str] = ()) -> None:
         for name in names:
             if name not in doc:
                 self.add(f"{at}/{name}", "schema_violation")
-        if any(key not in names for key in doc):
+        if any(key not in names and key not in optional for key in doc):
             self.add(at, "schema_violation")
 
 
@@ -125,7 +131,7 @@ def _spec(doc: object, at: str, limits: Limits, out: _Collector) -> None:
     if type(doc) is not dict:
         out.add(at, "schema_violation")
         return
-    out.members(doc, SPEC_MEMBERS, at)
+    out.members(doc, SPEC_MEMBERS, at, SPEC_OPTIONAL)
     if "version" in doc and not (is_integer(doc["version"]) and doc["version"] == SPEC_VERSION):
         out.add(f"{at}/version", "schema_violation")
     if "model" in doc and type(doc["model"]) is not str:
@@ -161,6 +167,10 @@ def _spec(doc: object, at: str, limits: Limits, out: _Collector) -> None:
                     out.add(f"{at}/modes/{j}", "schema_violation")
                 elif mode not in limits.modes:
                     out.add(f"{at}/modes/{j}", "unknown_mode")
+
+    if "music" in doc:
+        for pointer, code in music_violations(doc["music"], limits.music.model_dump(), f"{at}/music"):
+            out.add(pointer, cast(ItemCode, code))
 
 
 def _motion(doc: object, at: str, limits: Limits, out: _Collector) -> None:
@@ -241,6 +251,32 @@ class SpecModels:
             duration_s: Annotated[float, Field(ge=d.min, le=d.max, multiple_of=d.step)]
             seed: Annotated[int, Field(ge=s.min, le=s.max)]
 
+        mu = limits.music
+        Times = Annotated[
+            list[Annotated[float, Field(ge=mu.time_s.min, le=mu.time_s.max)]],
+            Field(description="seconds from the clip's start, ascending"),
+        ]
+
+        class Music(BaseModel):
+            """A track's analysis for dance (issue 7; amd.core.music): beats, bars and the accent per frame."""
+
+            model_config = ConfigDict(extra="forbid")
+            # Optional but never null (the validator refuses null): a default the schema shows as absent.
+            title: Annotated[
+                str,
+                Field(max_length=mu.title_max_code_points, description="the file's name; no control characters"),
+            ] = ""
+            tempo_bpm: Annotated[float, Field(ge=mu.tempo_bpm.min, le=mu.tempo_bpm.max)]
+            beats: Annotated[Times, Field(max_length=mu.max_beats)]
+            downbeats: Annotated[Times, Field(max_length=mu.max_downbeats, description="bar lines")]
+            onset: Annotated[
+                list[Annotated[int, Field(ge=0, le=mu.onset_levels)]],
+                Field(
+                    max_length=mu.onset_max_frames,
+                    description=f"the accent at {mu.onset_fps} fps from t = 0, quantised to 0..{mu.onset_levels}",
+                ),
+            ]
+
         class Spec(BaseModel):
             """A timeline: prompt blocks and one transition mode per seam."""
 
@@ -252,6 +288,7 @@ class SpecModels:
                 list[Annotated[str, Field(json_schema_extra={"enum": list(limits.modes)})]],
                 Field(max_length=limits.blocks.max - 1, description="blocks - 1 entries, one per seam"),
             ]
+            music: Annotated[Music, Field(description="optional (never null): the track to dance to")] = None  # type: ignore[assignment]
 
         Coords = Annotated[list[float], Field(min_length=m.coords, max_length=m.coords)]
         Frame = Annotated[list[Coords], Field(min_length=m.joints, max_length=m.joints)]
@@ -270,4 +307,4 @@ class SpecModels:
             spec: Spec
             motion: Motion
 
-        self.Block, self.Spec, self.Motion, self.Clip = Block, Spec, Motion, Clip
+        self.Block, self.Spec, self.Motion, self.Clip, self.Music = Block, Spec, Motion, Clip, Music

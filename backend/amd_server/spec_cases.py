@@ -13,6 +13,7 @@ through the validator and `POST /api/clips`, the studio's TypeScript validator t
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -311,6 +312,114 @@ def _seeds_and_modes(c: _Cases, limits: Limits) -> None:
     )
 
 
+def _music(c: _Cases, limits: Limits) -> None:
+    """M1: the optional `music` member (amd.core.music rule 2): each rule kept at its boundary and broken once."""
+    rule = limits.music
+    q, t_lo, t_hi = rule.onset_levels, rule.time_s.min, rule.time_s.max
+    bpm_lo, bpm_hi = rule.tempo_bpm.min, rule.tempo_bpm.max
+    inv = "invalid_music"
+
+    def music(**over: Any) -> dict:
+        doc: dict[str, Any] = {
+            "title": "click 96.wav",
+            "tempo_bpm": 96.0,
+            "beats": [0.1, 0.6, 1.1, 1.6, 2.1, 2.6, 3.1, 3.6],
+            "downbeats": [0.1, 2.1],
+            "onset": [0, q, 3, 0, 1, q // 2, 0, 0],
+        }
+        doc.update(over)
+        return {k: v for k, v in doc.items() if v is not None}
+
+    def case(name: str, m: Any, *errors: tuple[str, str]) -> None:
+        c.add("M1", name, {**_spec(), "music": m}, *errors)
+
+    case("a track", music())
+    case("no title", music(title=None))
+    case("empty lists (a track without beats)", music(beats=[], downbeats=[], onset=[]))
+    case("tempo at the minimum", music(tempo_bpm=bpm_lo))
+    case("tempo at the maximum, an integer", music(tempo_bpm=int(bpm_hi)))
+    case("times at both ends of the range", music(beats=[t_lo, t_hi], downbeats=[t_lo]))
+    case("equal neighbours are ascending", music(beats=[0.5, 0.5, 1.0]))
+    many = [t_lo + (t_hi - t_lo) * k / rule.max_beats for k in range(rule.max_beats)]
+    case(f"{rule.max_beats} beats", music(beats=many))
+    downs = [t_lo + (t_hi - t_lo) * k / rule.max_downbeats for k in range(rule.max_downbeats)]
+    case(f"{rule.max_downbeats} downbeats", music(downbeats=downs))
+    case(f"{rule.onset_max_frames} onset frames at 0 and {q}", music(onset=[0, q] * (rule.onset_max_frames // 2)))
+    case("onset 1.0 counts as the integer 1", music(onset=[1.0, 0]))
+    n = rule.title_max_code_points
+    case(f"title of {n} emoji", music(title=EMOJI * n))
+    case("empty title", music(title=""))
+    for name, doc in (("an array", []), ("a string", "track"), ("null", None), ("a number", 96), ("true", True)):
+        case(f"music is {name}", doc, ("/music", SV))
+    for member in ("tempo_bpm", "beats", "downbeats", "onset"):
+        m = music()
+        del m[member]
+        case(f"music without {member}", m, (f"/music/{member}", SV))
+    case("unknown member in music, reported at music", {**music(), "bars": []}, ("/music", SV))
+    case("a missing and an unknown member", {**music(onset=None), "x": 1}, ("/music/onset", SV), ("/music", SV))
+    for name, title in (("a number", 7), ("null", None), ("an array", ["a"])):
+        m = music()
+        m["title"] = title
+        case(f"title is {name}", m, ("/music/title", SV))
+    case(f"title of {n + 1} code points", music(title="a" * (n + 1)), ("/music/title", inv))
+    case("title with a line feed", music(title="a\nb.wav"), ("/music/title", inv))
+    case("title with a lone surrogate", music(title="a\ud800.wav"), ("/music/title", inv))
+    wrong_tempos: tuple[tuple[str, Any], ...] = (('"96"', "96"), ("true", True), ("an array", [96]))
+    for name, tempo in wrong_tempos:
+        case(f"tempo {name}", music(tempo_bpm=tempo), ("/music/tempo_bpm", SV))
+    m = music()
+    m["tempo_bpm"] = None
+    case("tempo null", m, ("/music/tempo_bpm", SV))
+    bad_tempos: tuple[tuple[str, Any], ...] = (
+        ("just below the minimum", math.nextafter(bpm_lo, -math.inf)),
+        ("just above the maximum", math.nextafter(bpm_hi, math.inf)),
+        ("zero", 0),
+        ("negative", -bpm_lo),
+        ("1e308", 1e308),
+    )
+    for name, tempo in bad_tempos:
+        case(f"tempo {name}", music(tempo_bpm=tempo), ("/music/tempo_bpm", inv))
+    for key in ("beats", "downbeats"):
+        at = f"/music/{key}"
+        case(f"{key} is an object", music(**{key: {}}), (at, SV))
+        case(f"{key} is a number", music(**{key: 1.5}), (at, SV))
+        case(f"{key}: a string item", music(**{key: [0.5, "1.0"]}), (f"{at}/1", SV))
+        case(f"{key}: a bool item", music(**{key: [True]}), (f"{at}/0", SV))
+        case(f"{key}: just below the start", music(**{key: [math.nextafter(t_lo, -math.inf)]}), (f"{at}/0", inv))
+        case(f"{key}: just past the end", music(**{key: [1.0, math.nextafter(t_hi, math.inf)]}), (f"{at}/1", inv))
+        case(f"{key}: descending", music(**{key: [0.5, 1.0, 0.9, 2.0]}), (f"{at}/2", inv))
+        case(f"{key}: only the first bad item is reported", music(**{key: [2.0, 1.0, -1.0, "x"]}), (f"{at}/1", inv))
+    over = rule.max_beats + 1
+    case(f"{over} beats: refused at the list, items not examined", music(beats=[-1.0] * over), ("/music/beats", inv))
+    over_d = rule.max_downbeats + 1
+    case(f"{over_d} downbeats", music(downbeats=[t_lo] * over_d), ("/music/downbeats", inv))
+    at = "/music/onset"
+    case("onset is a string", music(onset="0,1"), (at, SV))
+    case(f"{rule.onset_max_frames + 1} onset frames", music(onset=[0] * (rule.onset_max_frames + 1)), (at, inv))
+    case("onset 1.5", music(onset=[0, 1.5]), (f"{at}/1", SV))
+    case("onset true", music(onset=[True]), (f"{at}/0", SV))
+    case("onset null", music(onset=[0, 0, None]), (f"{at}/2", SV))
+    case("onset -1", music(onset=[0, -1]), (f"{at}/1", inv))
+    case(f"onset {q + 1}", music(onset=[q + 1]), (f"{at}/0", inv))
+    case("onset: only the first bad frame is reported", music(onset=[0, q + 1, -1]), (f"{at}/1", inv))
+    case(
+        "every music error is collected",
+        music(title=1, tempo_bpm=0, beats=[2.0, 1.0], downbeats="x", onset=[-1]),
+        ("/music/title", SV),
+        ("/music/tempo_bpm", inv),
+        ("/music/beats/1", inv),
+        ("/music/downbeats", SV),
+        ("/music/onset/0", inv),
+    )
+    c.add(
+        "M1",
+        "a block error and a music error",
+        {**_spec([_block(seed=-1)]), "music": music(tempo_bpm=1e308)},
+        ("/blocks/0/seed", "seed_out_of_range"),
+        ("/music/tempo_bpm", inv),
+    )
+
+
 def _motion_text(limits: Limits, first: str = "0") -> str:
     joint = "[0,0,0]"
     head = "[" + ",".join([f"[{first},0,0]"] + [joint] * (limits.motion.joints - 1)) + "]"
@@ -447,6 +556,7 @@ def spec_vectors_doc(limits: Limits) -> dict:
     _blocks(spec_cases, limits)
     _durations(spec_cases, limits)
     _seeds_and_modes(spec_cases, limits)
+    _music(spec_cases, limits)
     return {
         "contract": "backend/amd_server/spec.py",
         "limits": "limits.json",

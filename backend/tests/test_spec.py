@@ -1,4 +1,5 @@
-"""The spec validator against testdata/spec_vectors.json (V1-V5), and the limits living in one file (V7)."""
+"""The spec validator against testdata/spec_vectors.json (V1-V5, M1: the optional music), and the limits living in
+one file (V7)."""
 
 from __future__ import annotations
 
@@ -28,7 +29,7 @@ def _case_ids(cases: list[dict]) -> list[str]:
     return [f"{c['id']} {c['name']}"[:80] for c in cases]
 
 
-@pytest.mark.parametrize("test_id", ["V1", "V2", "V3", "V4", "V5"])
+@pytest.mark.parametrize("test_id", ["V1", "V2", "V3", "V4", "V5", "M1"])
 def test_vectors_cover_each_test_id_with_valid_and_invalid_specs(test_id):
     cases = _cases(test_id)
     assert any(c["errors"] for c in cases)
@@ -63,6 +64,39 @@ def test_V4_duration_vectors(case):
 @pytest.mark.parametrize("case", _cases("V5"), ids=_case_ids(_cases("V5")))
 def test_V5_seed_and_mode_vectors(case):
     _run(case)
+
+
+@pytest.mark.parametrize("case", _cases("M1"), ids=_case_ids(_cases("M1")))
+def test_M1_music_vectors(case):
+    _run(case)
+
+
+def test_M1_every_music_limit_has_a_boundary_vector():
+    m = LIMITS.music
+    names = " | ".join(c["name"] for c in _cases("M1"))
+    for needle in (
+        f"{m.max_beats} beats",
+        f"{m.max_beats + 1} beats",
+        f"{m.max_downbeats} downbeats",
+        f"{m.max_downbeats + 1} downbeats",
+        f"{m.onset_max_frames} onset frames",
+        f"{m.onset_max_frames + 1} onset frames",
+        f"onset {m.onset_levels + 1}",
+        f"title of {m.title_max_code_points} emoji",
+        f"title of {m.title_max_code_points + 1} code points",
+        "tempo at the minimum",
+        "tempo just above the maximum",
+        "just past the end",
+    ):
+        assert needle in names, needle
+
+
+def test_M1_music_is_checked_in_a_stored_clip_too():
+    doc = {**spec(), "music": {"tempo_bpm": 0, "beats": [], "downbeats": [], "onset": []}}
+    from amd_server.spec import validate_clip
+
+    got = validate_clip({"spec": doc, "motion": {"fps": LIMITS.motion.fps, "joints": [[[0, 0, 0]] * 22]}}, LIMITS)
+    assert [(v.pointer, v.code) for v in got] == [("/spec/music/tempo_bpm", "invalid_music")]
 
 
 def test_V2_trimmed_characters_are_exactly_unicode_zs():

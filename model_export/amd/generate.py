@@ -16,7 +16,7 @@ Used by `amd generate`, the backend (`/api/generate`) and the evaluator (`ort_de
 
 Errors are `GenerationError` (a ValueError) with a stable `code`: the spec codes of backend/amd_server/errors.py
 (schema_violation, prompt_empty, prompt_too_long, prompt_control_char, empty_timeline, too_many_blocks,
-duration_out_of_range, duration_off_step, seed_out_of_range, unknown_mode, total_too_long), and
+duration_out_of_range, duration_off_step, seed_out_of_range, unknown_mode, total_too_long, invalid_music), and
 model_invalid, model_mismatch, j_too_long, invalid_spec, invalid_prev_motion, cancelled. Each message says what
 to change.
 """
@@ -38,6 +38,7 @@ import numpy as np
 import onnxruntime as ort
 
 from .core.features import features_to_joints
+from .core.music import music_violations
 from .core.skeleton import FPS, N_FEATURES, Skeleton
 from .core.timeline import (
     BatchDenoiser,
@@ -76,6 +77,7 @@ DURATION_MIN_UNITS = 10
 DURATION_UNIT_FRAMES = 4
 
 OnSegment = Callable[[dict], None]
+SPEC_KEYS = frozenset({"version", "model", "blocks", "modes", "music"})
 
 
 # ----------------------------------------------------------------------------- the spec
@@ -108,12 +110,29 @@ def _trim_zs(s: str) -> str:
     return s[a:b]
 
 
+def _music_hint(pointer: str, rules: Mapping[str, Any]) -> str:
+    """What to change for the first music problem (the field is the pointer's third part)."""
+    parts = pointer.split("/")
+    field = parts[2] if len(parts) > 2 else ""
+    t, bpm = rules["time_s"], rules["tempo_bpm"]
+    span = f"ascending seconds in {t['min']:g}-{t['max']:g}"
+    return {
+        "title": f"the title must be at most {rules['title_max_code_points']} characters, no control characters",
+        "tempo_bpm": f"the tempo must be a number of beats per minute in {bpm['min']:g}-{bpm['max']:g}",
+        "beats": f"beats must be at most {rules['max_beats']} {span}",
+        "downbeats": f"downbeats must be at most {rules['max_downbeats']} {span}",
+        "onset": f"onset must be at most {rules['onset_max_frames']} integers in 0..{rules['onset_levels']}",
+    }.get(field, 'music must be {"tempo_bpm", "beats", "downbeats", "onset"} and optionally "title"')
+
+
 def check_spec(spec: object, limits: Mapping[str, Any] | None = None) -> None:
     """Raise GenerationError for the first rule of limits.json the spec breaks (the backend's validator,
     backend/amd_server/spec.py, reports them all; this is its first-error form for the CLI and library callers)."""
     lim = load_limits() if limits is None else limits
-    if type(spec) is not dict or set(spec) != {"version", "model", "blocks", "modes"}:
-        raise GenerationError("schema_violation", 'a spec is {"version": 1, "model", "blocks", "modes"} exactly')
+    if type(spec) is not dict or not {"version", "model", "blocks", "modes"} <= set(spec) <= SPEC_KEYS:
+        raise GenerationError(
+            "schema_violation", 'a spec is exactly {"version": 1, "model", "blocks", "modes"}, optionally with "music"'
+        )
     if not (type(spec["version"]) in (int, float) and spec["version"] == 1) or type(spec["model"]) is not str:
         raise GenerationError("schema_violation", "spec version must be 1 and model a string")
     blocks, modes = spec["blocks"], spec["modes"]
@@ -175,6 +194,11 @@ def check_spec(spec: object, limits: Mapping[str, Any] | None = None) -> None:
             f"the timeline lasts {total_steps / steps_per_second:.1f} s, at most {lim['total_motion_s']['max']} s: "
             "shorten or remove blocks",
         )
+    if "music" in spec:
+        problems = music_violations(spec["music"], lim["music"])
+        if problems:
+            pointer, code = problems[0]
+            raise GenerationError(code, f"{pointer}: {_music_hint(pointer, lim['music'])}")
 
 
 # ----------------------------------------------------------------------------- the model

@@ -16,6 +16,7 @@ import numpy as np
 from .core import noise, sampler, timeline
 from .core.beats import write_beat_vectors
 from .core.features import canonicalize, features_to_joints, joints_to_features
+from .core.music import write_music_vectors
 from .core.rotation import rotate_y
 from .core.skeleton import PARENTS, Skeleton
 from .data.prepare import load_prepared, prepared_dir
@@ -626,6 +627,7 @@ def write_contract_vectors(out: Path) -> list[Path]:
         written.append(path)
     written.append(write_spec_vectors(out))
     written.append(write_beat_vectors(out))  # beats.json
+    written.append(write_music_vectors(out))  # music.json
     return written
 
 

@@ -4,7 +4,9 @@ The denoiser's reserved per-frame slot (`amd.model.denoiser`, n_music = 4, music
 carries this signal. Training computes it from the dance itself (`motion_beat_signal`), inference from the
 uploaded track's analysis (`music_beat_signal`); both end in the same channel builder (`beat_channels`), so a
 model trained on one source reads the other. `music_beat_signal`, `beat_channels` and `gaussian_smooth` are
-ported to web/src/core/beats.ts and held to testdata/beats.json.
+ported to web/src/core/beats.ts and held to testdata/beats.json, and so are the scores the page puts on a played
+clip: `amd.eval.metrics.kinematic_beats` (Bailando's calc_db) and `beat_align_score` (BA), as `kinematicBeats`
+and `beatAlignScore` (vectors "kinematic" and "align").
 
 THE CONTRACT
 
@@ -385,6 +387,27 @@ def vectors_doc() -> dict:
             "mask": _r(beat_channels(m.beats, env, len(env)).mask),
         }
     ]
+    from amd.eval.metrics import BEAT_ALIGN_SIGMA, KINEMATIC_BEAT_SIGMA, beat_align_score, kinematic_beats
+
+    kinematic = []
+    u = (noise.bits(9, RANDOM_TRACK_SEGMENT, 3, 60 * 22 * 3).astype(np.float64) + 1.0) / noise.TWO_POW_32
+    for name, joints in (
+        ("synthetic periodic dance, minima every 16 frames", _synthetic_dance()),
+        ("periodic dance of 60 frames with seeded jitter", _synthetic_dance(60, 10.0) + 0.004 * u.reshape(60, 22, 3)),
+        ("still pose: no strict minimum", np.ones((12, 22, 3))),
+        ("one frame", np.zeros((1, 22, 3))),
+    ):
+        j = np.round(joints, 6)
+        kinematic.append({"name": name, "n_frames": len(j), "joints": j.ravel().tolist(),
+                          "beats": [int(b) for b in kinematic_beats(j)]})  # fmt: skip
+    align = []
+    for name, mb, db in (
+        ("music beats between dance beats", [3.5, 20.25, 41.0, 60.9], [4, 19, 37, 44, 61]),
+        ("exact hits", [8.0, 16.0], [8, 16, 24]),
+        ("no dance beats", [8.0], []),
+        ("no music beats", [], [8, 16]),
+    ):
+        align.append({"name": name, "music_beats": mb, "dance_beats": db, "bas": round(beat_align_score(mb, db), 12)})
     smooth = []
     for name, x, sigma in (
         ("impulse, sigma 5", [0.0] * 12 + [1.0] + [0.0] * 12, 5.0),
@@ -404,7 +427,11 @@ def vectors_doc() -> dict:
             "pulse_sigma_frames": PULSE_SIGMA_FRAMES,
             "envelope_sigma_frames": ENVELOPE_SIGMA_FRAMES,
             "smooth_truncate": SMOOTH_TRUNCATE,
+            "kinematic_beat_sigma": KINEMATIC_BEAT_SIGMA,
+            "beat_align_sigma": BEAT_ALIGN_SIGMA,
         },
+        "kinematic": kinematic,
+        "align": align,
         "music": music,
         "builder": builder,
         "smooth": smooth,

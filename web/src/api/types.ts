@@ -65,7 +65,8 @@ export type ErrorItem = {
     | 'seed_out_of_range'
     | 'unknown_mode'
     | 'total_too_long'
-    | 'invalid_motion';
+    | 'invalid_motion'
+    | 'invalid_music';
 };
 
 export type FragmentLimits = {
@@ -109,6 +110,7 @@ export type Limits = {
   pool: PoolLimits;
   rate_per_ip: RateLimits;
   clip_id: ClipIdLimits;
+  music: MusicLimits;
 };
 
 export type ModelFile = {
@@ -141,6 +143,19 @@ export type MotionLimits = {
   precision_m: number;
 };
 
+/** A track's analysis for dance (issue 7; amd.core.music): beats, bars and the accent per frame. */
+export type Music = {
+  /** the file's name; no control characters */
+  title?: string;
+  tempo_bpm: number;
+  /** seconds from the clip's start, ascending */
+  beats: number[];
+  /** bar lines */
+  downbeats: number[];
+  /** the accent at 20 fps from t = 0, quantised to 0..100 */
+  onset: number[];
+};
+
 export type MusicAnalysis = {
   /** container recognised from the bytes: wav, flac, ogg, mp3 */
   format: string;
@@ -156,6 +171,23 @@ export type MusicAnalysis = {
   /** the first beat of each bar (a subset of beats_s) */
   downbeats_s: number[];
   onset: OnsetEnvelope;
+};
+
+/** The spec's optional `music` (the track's analysis, issue 7): amd.core.music reads these. */
+export type MusicLimits = {
+  /** code points, no control characters */
+  title_max_code_points: number;
+  tempo_bpm: TimeRange;
+  /** beat and downbeat times, seconds from the clip's start */
+  time_s: TimeRange;
+  max_beats: number;
+  max_downbeats: number;
+  onset_fps: number;
+  onset_max_frames: number;
+  /** Q: the accent is quantised to the integers 0..Q */
+  onset_levels: number;
+  /** beat times are rounded to 10^-time_decimals s */
+  time_decimals: number;
 };
 
 export type OnsetEnvelope = {
@@ -212,6 +244,13 @@ export type Spec = {
   blocks: Block[];
   /** blocks - 1 entries, one per seam */
   modes: ('AMD' | 'J' | 'I' | 'F')[];
+  /** optional (never null): the track to dance to */
+  music?: Music;
+};
+
+export type TimeRange = {
+  min: number;
+  max: number;
 };
 
 export type Timings = {

@@ -2,15 +2,19 @@ import { existsSync, readFileSync } from 'node:fs';
 import { fileURLToPath } from 'node:url';
 import { describe, expect, it } from 'vitest';
 import {
+  BEAT_ALIGN_SIGMA,
   ENVELOPE_SIGMA_FRAMES,
+  KINEMATIC_BEAT_SIGMA,
   FPS,
   MIN_BEAT_GAP_FRAMES,
   MIN_BEATS,
   N_CHANNELS,
   PULSE_SIGMA_FRAMES,
   SMOOTH_TRUNCATE,
+  beatAlignScore,
   beatChannels,
   gaussianSmooth,
+  kinematicBeats,
   musicBeatSignal,
   tempoBpm,
 } from './beats';
@@ -43,12 +47,26 @@ interface SmoothCase {
   sigma: number;
   y: number[];
 }
+interface KinematicCase {
+  name: string;
+  n_frames: number;
+  joints: number[];
+  beats: number[];
+}
+interface AlignCase {
+  name: string;
+  music_beats: number[];
+  dance_beats: number[];
+  bas: number;
+}
 interface VectorFile {
   tolerance: number;
   constants: Record<string, number>;
   music: MusicCase[];
   builder: BuilderCase[];
   smooth: SmoothCase[];
+  kinematic: KinematicCase[];
+  align: AlignCase[];
 }
 
 const vectors: VectorFile | null = existsSync(VECTORS)
@@ -84,6 +102,8 @@ describe('beat signal against the Python reference vectors', () => {
       pulse_sigma_frames: PULSE_SIGMA_FRAMES,
       envelope_sigma_frames: ENVELOPE_SIGMA_FRAMES,
       smooth_truncate: SMOOTH_TRUNCATE,
+      kinematic_beat_sigma: KINEMATIC_BEAT_SIGMA,
+      beat_align_sigma: BEAT_ALIGN_SIGMA,
     });
     expect(tol).toBeGreaterThan(0);
     expect(tol).toBeLessThanOrEqual(1e-6);
@@ -107,6 +127,20 @@ describe('beat signal against the Python reference vectors', () => {
 
   it.each(vectors.smooth.map((c) => [c.name, c] as const))('gaussianSmooth: %s', (_name, c) => {
     expect(maxAbsError(gaussianSmooth(c.x, c.sigma), c.y)).toBeLessThanOrEqual(tol);
+  });
+
+  it('has kinematic cases with beats and without', () => {
+    expect(vectors.kinematic.some((c) => c.beats.length > 2)).toBe(true);
+    expect(vectors.kinematic.some((c) => c.beats.length === 0)).toBe(true);
+  });
+
+  it.each(vectors.kinematic.map((c) => [c.name, c] as const))('kinematicBeats: %s', (_name, c) => {
+    expect(Array.from(kinematicBeats(c.joints, c.n_frames))).toEqual(c.beats);
+    expect(Array.from(kinematicBeats(Float32Array.from(c.joints), c.n_frames))).toEqual(c.beats);
+  });
+
+  it.each(vectors.align.map((c) => [c.name, c] as const))('beatAlignScore: %s', (_name, c) => {
+    expect(Math.abs(beatAlignScore(c.music_beats, c.dance_beats) - c.bas)).toBeLessThanOrEqual(tol);
   });
 });
 

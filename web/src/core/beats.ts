@@ -15,6 +15,9 @@
  * 4. gaussianSmooth = scipy gaussian_filter1d: radius floor(4σ + 0.5), normalised weights, mode reflect.
  * 5. Music: beats = (beat times ∪ downbeats) × FPS; energy = onset strength cut or zero-padded to
  *    nFrames, negative or non-finite values 0, smoothed with ENVELOPE_SIGMA_FRAMES = 5.
+ * And the scoring of a played clip (amd.eval.metrics, Bailando): `kinematicBeats` (calc_db: strict local
+ * minima of the mean joint speed smoothed with σ = KINEMATIC_BEAT_SIGMA = 5) and `beatAlignScore` (BA: the
+ * mean over music beats of exp(−d² / (2σ²)), d the distance to the nearest dance beat, σ = 3 frames).
  */
 
 export const FPS = 20;
@@ -24,6 +27,8 @@ export const MIN_BEAT_GAP_FRAMES = 0.5;
 export const PULSE_SIGMA_FRAMES = 2.0;
 export const ENVELOPE_SIGMA_FRAMES = 5.0;
 export const SMOOTH_TRUNCATE = 4.0;
+export const KINEMATIC_BEAT_SIGMA = 5.0; // Bailando calc_db: gaussian_filter(kinetic_vel, 5)
+export const BEAT_ALIGN_SIGMA = 3.0; // Bailando BA: exp(-d^2 / 2 / 9)
 
 /** The denoiser's music slot for one clip: channels (nFrames × 4, frame-major) and mask (nFrames). */
 export interface BeatSignal {
@@ -137,4 +142,61 @@ export function tempoBpm(beats: ArrayLike<number>): number {
   const h = gaps.length >> 1;
   const median = gaps.length % 2 ? gaps[h] : (gaps[h - 1] + gaps[h]) / 2;
   return (60 * FPS) / median;
+}
+
+/**
+ * Bailando's calc_db (amd.eval.metrics.kinematic_beats): joints flat (nFrames × J × 3, metres), the kinetic
+ * velocity v_t = mean_j |p_{t+1} − p_t| (nFrames − 1 values) smoothed with σ = 5 (gaussianSmooth = scipy's
+ * gaussian_filter), and its strict local minima (argrelextrema(v, np.less): the ends never count). Frames.
+ */
+export function kinematicBeats(
+  joints: ArrayLike<number>,
+  nFrames: number,
+  sigma: number = KINEMATIC_BEAT_SIGMA,
+): Int32Array {
+  if (nFrames < 2) return new Int32Array(0);
+  if (joints.length < nFrames * 3 || joints.length % (nFrames * 3) !== 0) {
+    throw new RangeError(`joints hold ${joints.length} values, not nFrames (${nFrames}) × joints × 3`);
+  }
+  const nJoints = joints.length / (nFrames * 3);
+  const stride = nJoints * 3;
+  const vel = new Float64Array(nFrames - 1);
+  for (let t = 0; t + 1 < nFrames; t++) {
+    let sum = 0;
+    for (let j = 0; j < nJoints; j++) {
+      const a = t * stride + j * 3;
+      const b = a + stride;
+      const dx = joints[b] - joints[a];
+      const dy = joints[b + 1] - joints[a + 1];
+      const dz = joints[b + 2] - joints[a + 2];
+      sum += Math.sqrt(dx * dx + dy * dy + dz * dz);
+    }
+    vel[t] = sum / nJoints;
+  }
+  const v = gaussianSmooth(vel, sigma);
+  const beats: number[] = [];
+  for (let i = 1; i + 1 < v.length; i++) if (v[i] < v[i - 1] && v[i] < v[i + 1]) beats.push(i);
+  return Int32Array.from(beats);
+}
+
+/**
+ * Bailando's Beat Align Score (amd.eval.metrics.beat_align_score): for each music beat the nearest dance
+ * beat at d frames scores exp(−d² / (2σ²)); the mean over music beats. No music or no dance beat: 0.
+ */
+export function beatAlignScore(
+  musicBeats: ArrayLike<number>,
+  danceBeats: ArrayLike<number>,
+  sigma: number = BEAT_ALIGN_SIGMA,
+): number {
+  if (musicBeats.length === 0 || danceBeats.length === 0) return 0;
+  let total = 0;
+  for (let i = 0; i < musicBeats.length; i++) {
+    let best = Infinity;
+    for (let k = 0; k < danceBeats.length; k++) {
+      const d = danceBeats[k] - musicBeats[i];
+      best = Math.min(best, d * d);
+    }
+    total += Math.exp(-best / (2 * sigma ** 2));
+  }
+  return total / musicBeats.length;
 }

@@ -103,6 +103,17 @@ const readLimits = object({
   pool: object({ workers_per_cpu: integer, queue_per_worker: integer }),
   rate_per_ip: object({ window_s: integer, quota: record(integer) }),
   clip_id: object({ bytes: integer, length: integer, last_chars: text }),
+  music: object({
+    title_max_code_points: integer,
+    tempo_bpm: object({ min: finite, max: finite }),
+    time_s: object({ min: finite, max: finite }),
+    max_beats: integer,
+    max_downbeats: integer,
+    onset_fps: integer,
+    onset_max_frames: integer,
+    onset_levels: integer,
+    time_decimals: integer,
+  }),
 });
 
 export type Limits = ReturnType<typeof readLimits>;

@@ -182,6 +182,10 @@ describe('V7: the limits come from limits.json', () => {
     };
     walk(JSON.parse(readFileSync(LIMITS_FILE, 'utf8')));
     for (const v of [200, 9.8, 0.2, 2400, 65536, 2097152, 4294967295]) expect(values.has(v)).toBe(true);
+    // 100 (music.onset_levels, the accent's Q) is also the percent and centimetre scale all over the studio,
+    // so it is no distinctive value; music.test.ts checks that the quantiser reads Q from the file instead.
+    expect(LIMITS.music.onset_levels).toBe(100);
+    values.delete(100);
 
     // Numbers equal to a limit by coincidence, not limits: file (relative to web/src) and value.
     const notLimits = new Set([

@@ -1,9 +1,11 @@
 // The timeline spec validator, ported line for line from the Python reference
 // `backend/amd_server/spec.py` (the contract); both are held to `testdata/spec_vectors.json`.
 //
-//     {"version": 1, "model": str, "blocks": [{"prompt": str, "duration_s": number, "seed": int}], "modes": [str]}
+//     {"version": 1, "model": str, "blocks": [{"prompt": str, "duration_s": number, "seed": int}], "modes": [str],
+//      "music": {...} (optional)}
 //
-// `modes` has one entry per seam (blocks - 1). The rules, beyond RELIABILITY.md section 2, as in Python:
+// `modes` has one entry per seam (blocks - 1). `music` follows `model_export/amd/core/music.py` rule 2
+// (`music_violations`, ported here as `musicViolations`; codes `schema_violation` and `invalid_music`). The rules, beyond RELIABILITY.md section 2, as in Python:
 // - Types are JavaScript's: a number is not a boolean; an integer is a number with no fractional part (so
 //   `1.0` is one); `"7"` and `true` are `schema_violation`.
 // - A missing member is reported at its own pointer (`/blocks/0/seed`), an unknown one at its parent (the
@@ -12,7 +14,8 @@
 //   duration out of range is not also checked for its step.
 // - Blocks past the block limit, and modes past the seam limit, are not examined. The total is checked only
 //   when the block count is within the limits and every duration is valid; it is summed in whole steps.
-// - Errors come in a fixed order (missing and unknown members of an object first), each pair once.
+// - Errors come in a fixed order (missing and unknown members of an object first), each pair once; music's
+//   come last.
 // Every limit comes from `limits.json` through `Limits`; none is written here.
 
 import { LIMITS, stepsPerSecond, type Limits } from './limits';
@@ -30,7 +33,8 @@ export type ItemCode =
   | 'seed_out_of_range'
   | 'unknown_mode'
   | 'total_too_long'
-  | 'invalid_motion';
+  | 'invalid_motion'
+  | 'invalid_music';
 
 /** One reason a value was refused: an RFC 6901 pointer into it and a stable code, never the value. */
 export interface Violation {
@@ -40,6 +44,9 @@ export interface Violation {
 
 export const SPEC_VERSION = 1;
 const SPEC_MEMBERS = ['version', 'model', 'blocks', 'modes'] as const;
+const SPEC_OPTIONAL = ['music'] as const;
+const MUSIC_MEMBERS = ['tempo_bpm', 'beats', 'downbeats', 'onset'] as const;
+const MUSIC_OPTIONAL = ['title'] as const;
 const BLOCK_MEMBERS = ['prompt', 'duration_s', 'seed'] as const;
 const CLIP_MEMBERS = ['spec', 'motion'] as const;
 const MOTION_MEMBERS = ['fps', 'joints'] as const;
@@ -86,11 +93,13 @@ class Collector {
     if (!this.items.some((v) => v.pointer === pointer && v.code === code)) this.items.push({ pointer, code });
   }
 
-  members(doc: JsonObject, names: readonly string[], at: string): void {
+  members(doc: JsonObject, names: readonly string[], at: string, optional: readonly string[] = []): void {
     for (const name of names) {
       if (!Object.hasOwn(doc, name)) this.add(`${at}/${name}`, 'schema_violation');
     }
-    if (Object.keys(doc).some((key) => !names.includes(key))) this.add(at, 'schema_violation');
+    if (Object.keys(doc).some((key) => !names.includes(key) && !optional.includes(key))) {
+      this.add(at, 'schema_violation');
+    }
   }
 }
 
@@ -166,7 +175,7 @@ function checkSpec(doc: unknown, at: string, limits: Limits, out: Collector): vo
     out.add(at, 'schema_violation');
     return;
   }
-  out.members(doc, SPEC_MEMBERS, at);
+  out.members(doc, SPEC_MEMBERS, at, SPEC_OPTIONAL);
   if (Object.hasOwn(doc, 'version') && !(isInteger(doc.version) && doc.version === SPEC_VERSION)) {
     out.add(`${at}/version`, 'schema_violation');
   }
@@ -210,6 +219,86 @@ function checkSpec(doc: unknown, at: string, limits: Limits, out: Collector): vo
       });
     }
   }
+
+  if (Object.hasOwn(doc, 'music')) {
+    for (const v of musicViolations(doc.music, limits, `${at}/music`)) out.add(v.pointer, v.code);
+  }
+}
+
+/** Beats or downbeats: a list of at most `most` ascending seconds inside music.time_s; the first bad item. */
+function checkTimes(v: unknown, at: string, most: number, limits: Limits, out: Collector): void {
+  if (!Array.isArray(v)) {
+    out.add(at, 'schema_violation');
+    return;
+  }
+  if (v.length > most) {
+    out.add(at, 'invalid_music');
+    return;
+  }
+  const { min, max } = limits.music.time_s;
+  for (const [k, x] of (v as unknown[]).entries()) {
+    if (!isNumber(x)) {
+      out.add(`${at}/${k}`, 'schema_violation');
+      return;
+    }
+    if (!(min <= x && x <= max) || (k > 0 && x < (v[k - 1] as number))) {
+      out.add(`${at}/${k}`, 'invalid_music');
+      return;
+    }
+  }
+}
+
+/** The music member's rule-2 violations (amd.core.music.music_violations); empty when it is valid. */
+export function musicViolations(music: unknown, limits: Limits, at = '/music'): Violation[] {
+  const out = new Collector();
+  const rule = limits.music;
+  if (!isObject(music)) {
+    out.add(at, 'schema_violation');
+    return out.items;
+  }
+  out.members(music, MUSIC_MEMBERS, at, MUSIC_OPTIONAL);
+  if (Object.hasOwn(music, 'title')) {
+    const title = music.title;
+    if (typeof title !== 'string') {
+      out.add(`${at}/title`, 'schema_violation');
+    } else {
+      const points = Array.from(title, (ch) => ch.codePointAt(0) ?? 0);
+      if (points.some(isControlOrSurrogate) || points.length > rule.title_max_code_points) {
+        out.add(`${at}/title`, 'invalid_music');
+      }
+    }
+  }
+  if (Object.hasOwn(music, 'tempo_bpm')) {
+    const tempo = music.tempo_bpm;
+    if (!isNumber(tempo)) out.add(`${at}/tempo_bpm`, 'schema_violation');
+    else if (!(rule.tempo_bpm.min <= tempo && tempo <= rule.tempo_bpm.max)) {
+      out.add(`${at}/tempo_bpm`, 'invalid_music');
+    }
+  }
+  if (Object.hasOwn(music, 'beats')) checkTimes(music.beats, `${at}/beats`, rule.max_beats, limits, out);
+  if (Object.hasOwn(music, 'downbeats')) {
+    checkTimes(music.downbeats, `${at}/downbeats`, rule.max_downbeats, limits, out);
+  }
+  if (Object.hasOwn(music, 'onset')) {
+    const onset = music.onset;
+    if (!Array.isArray(onset)) {
+      out.add(`${at}/onset`, 'schema_violation');
+    } else if (onset.length > rule.onset_max_frames) {
+      out.add(`${at}/onset`, 'invalid_music');
+    } else {
+      for (const [k, x] of (onset as unknown[]).entries()) {
+        if (!isInteger(x)) {
+          out.add(`${at}/onset/${k}`, 'schema_violation');
+          break;
+        }
+        if (!(0 <= x && x <= rule.onset_levels)) {
+          out.add(`${at}/onset/${k}`, 'invalid_music');
+          break;
+        }
+      }
+    }
+  }
+  return out.items;
 }
 
 /** The motion: fps, then T x joints x coords finite numbers; only the first bad place is reported. */

@@ -44,6 +44,8 @@ export function describe(code: ItemCode, limits: Limits = LIMITS): string {
       return `The blocks add up to more than ${limits.total_motion_s.max} s: shorten or delete some.`;
     case 'invalid_motion':
       return 'The motion is not valid.';
+    case 'invalid_music':
+      return 'The track is not valid: upload it again.';
     case 'schema_violation':
       return 'This value has the wrong form.';
   }
