@@ -145,6 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     sg.add_argument("--seed", type=int, default=0, help="every block's seed (default 0)")
     sg.add_argument("--model", default=None, help="model directory (default models/<current.json version>)")
     sg.add_argument("--threads", type=int, default=1, help="onnxruntime threads (default 1)")
+    sg.add_argument("--music", default=None, help="a track's analysis JSON (what POST /api/music/analyze returns)")
     sg.add_argument("--out", required=True, help="clip JSON to write (replaced only when generation succeeds)")
     sg.set_defaults(func=_generate)
 
@@ -164,6 +165,11 @@ def main(argv: list[str] | None = None) -> int:
     sq.add_argument("--mm-prompts", type=int, default=10, help="single prompts for multimodality (default 10)")
     sq.add_argument("--mm-compound-prompts", type=int, default=6, help="compound pairs for multimodality (default 6)")
     sq.add_argument("--seed", type=int, default=0, help="draws of items, captions and noise seeds (default 0)")
+    sq.add_argument("--dance-repeats", type=int, default=5, help="repeats of the dance section (default 5; 0 = skip)")
+    sq.add_argument(
+        "--vocabulary-limit", type=int, default=128, help="held-out phrasings generated for the vocabulary section"
+    )
+    sq.add_argument("--parent", default=None, help="metrics.json of the model before the music slot, to compare")
     sq.add_argument("--backend", choices=("auto", "ort", "torch"), default="auto", help="denoiser (default auto)")
     sq.add_argument("--threads", type=int, default=2, help="threads / sessions (default 2)")
     sq.add_argument("--checkpoint", default=None, help="training folder of the model, for --backend torch")

@@ -16,9 +16,11 @@ from amd.eval.generation import OrtDenoiser, TorchDenoiser, load_exported, make_
 from test_evaluator import TINY_EVALUATOR, all_strings, make_eval_prepared
 
 PROTOCOL = Protocol(
-    repeats=2, mm_repeats=1, single_items=32, compound_items=16, mm_prompts=2, mm_compound_prompts=2, mm_samples=11
-)
-ROOT_KEYS = {"model", "evaluator", "repeats", "single", "compound", "heldout_phrasings", "duration"}
+    repeats=2, mm_repeats=1, single_items=32, compound_items=16, mm_prompts=2, mm_compound_prompts=2, mm_samples=11,
+    vocabulary_limit=8,
+)  # fmt: skip
+# issue 3's layout, plus issue 8's vocabulary section (the synthetic data has no dance: no dance section)
+ROOT_KEYS = {"model", "evaluator", "repeats", "single", "compound", "heldout_phrasings", "duration", "vocabulary"}
 
 
 @pytest.fixture(scope="module")
@@ -92,6 +94,35 @@ def test_metrics_json_has_exactly_the_layout_of_issue_3(setup_dirs, first):
     assert result["repeats"]["metrics"] == 2 and result["repeats"]["multimodality"] == 1
     assert result["model"]["version"] == setup_dirs["model"].name
     assert len(result["evaluator"]["sha256"]) == 64
+    voc = result["vocabulary"]
+    acc = voc["content_accuracy"]
+    assert acc["all"]["n"] == min(8, acc["phrasings"]["of"]) > 0 and voc["evaluator"] == result["evaluator"]["sha256"]
+    assert 0.0 <= voc["badge"]["all_prompts"]["roc_auc"] <= 1.0
+
+
+def test_the_headline_figures_go_into_the_models_manifest_and_its_files_stay_valid(setup_dirs, first):
+    from amd.export import check_model_dir
+
+    result, _ = first
+    manifest = check_model_dir(setup_dirs["model"])  # the files and their hashes are untouched
+    ev = manifest["evaluation"]
+    assert ev["evaluator_sha256"] == result["evaluator"]["sha256"] and ev["repeats"] == 2
+    assert ev["single"]["AMD"]["fid"] == result["single"]["AMD"]["fid"]
+    assert ev["compound"]["AMD"]["auj"] == result["compound"]["AMD"]["auj"]
+    assert ev["duration"] == result["duration"]
+    assert ev["vocabulary"]["known_content_acc"] == result["vocabulary"]["content_accuracy"]["known"]
+
+
+def test_text_only_figures_are_compared_with_the_parent_models(first):
+    from amd.eval.evaluate import compare_to_parent
+
+    result, _ = first
+    same = compare_to_parent(result, result)
+    assert same["of"] > 20 and same["overlapping"] == same["of"]
+    moved = json.loads(json.dumps(result))
+    moved["single"]["AMD"]["fid"] = {"mean": result["single"]["AMD"]["fid"]["mean"] + 100.0, "ci95": 0.0}
+    other = compare_to_parent(result, moved)
+    assert other["overlapping"] == other["of"] - 1 and not other["figures"]["single"]["AMD"]["fid"]["overlap"]
 
 
 def test_a_second_run_writes_the_same_metrics_json(setup_dirs, first):

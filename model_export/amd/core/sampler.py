@@ -147,40 +147,30 @@ def sample(
     `model(x, t)` returns (x0_uncond, x0_cond) for the guided batch of two; the caller closes over the
     conditioning. `on_step(i, t, x0_pred, x)` is called after each step (progress, intermediates, cancel).
     """
-    if variant not in ("ddim", "renoise"):
-        raise ValueError(f"variant must be 'ddim' or 'renoise', got {variant!r}")
-    if (known is None) != (mask is None):
-        raise ValueError("inpainting needs both known and mask")
-    shape = tuple(int(s) for s in shape)
-    n = math.prod(shape)
-    abar = _default_alphas(T)
-    timesteps = [int(t) for t in set_timesteps(steps, T)]
+    # One loop for both: this is sample_batch over a batch of one (its item equals this call bit for bit).
+    def batched(x: np.ndarray, t: int) -> tuple[np.ndarray, np.ndarray]:
+        x0_uncond, x0_cond = model(x[0], t)
+        return np.asarray(x0_uncond)[None], np.asarray(x0_cond)[None]
 
-    def draw(step: int) -> np.ndarray:
-        return normals(seed, segment, step, n).astype(np.float64).reshape(shape)
-
-    keep: np.ndarray | None = None
-    known64: np.ndarray | None = None
-    x = draw(0)
-    if known is not None and mask is not None:
-        known64 = np.broadcast_to(np.asarray(known, dtype=np.float64), shape)
-        keep = np.broadcast_to(np.asarray(mask) != 0, shape)
-        x = np.where(keep, renoise(known64, timesteps[0], x, abar), x)
-
-    for i in range(1, steps + 1):
-        t = timesteps[i - 1]
-        t_prev = timesteps[i] if i < steps else -1
-        x0_uncond, x0_cond = model(x, t)
-        x0_pred = guided(np.asarray(x0_uncond, dtype=np.float64), np.asarray(x0_cond, dtype=np.float64), w)
-        if variant == "renoise":
-            x = renoise(x0_pred, t_prev, draw(2 * i - 1) if t_prev >= 0 else None, abar)
-        else:
-            x = ddim_step(x0_pred, t, t_prev, x, eta, draw(2 * i - 1) if eta > 0 and t_prev >= 0 else None, abar)
-        if keep is not None and known64 is not None:
-            x = np.where(keep, renoise(known64, t_prev, draw(2 * i) if t_prev >= 0 else None, abar), x)
+    def step_cb(i: int, t: int, x0_pred: np.ndarray, x: np.ndarray) -> None:
         if on_step is not None:
-            on_step(i, t, x0_pred, x)
-    return x
+            on_step(i, t, x0_pred[0], x[0])
+
+    out = sample_batch(
+        batched,
+        (1, *(int(s) for s in shape)),
+        steps,
+        eta,
+        w,
+        [seed],
+        [segment],
+        variant,
+        None if known is None else np.asarray(known)[None],
+        None if mask is None else np.asarray(mask)[None],
+        T=T,
+        on_step=step_cb,
+    )
+    return out[0]
 
 
 BatchModel = Callable[[np.ndarray, int], tuple[np.ndarray, np.ndarray]]

@@ -26,7 +26,15 @@ its own (fewer) repeats. Mean and 95 % interval as T2M (1.96 std / sqrt(n)).
 Duration: E_D (duration.onnx) on the test takes' captions, top-1 and within one unit, against the per-content
 median of the training takes (as `amd train` reports it).
 
-Writes results/metrics.json and results/metrics.md (what it prints).
+Sections beside issue 3's tables: `vocabulary` (issue 8, amd.eval.vocabulary_eval: the badge's ROC-AUC and
+precision / recall, content accuracy of generated held-out phrasings), `dance` (issue 7, amd.eval.dance: Beat
+Align Score with the music slot against its masked and random controls; FID and diversity of dance) when the test
+split has dance, and `parent` (given --parent, the metrics.json of the model before the music slot: whether each
+text-only figure's 95 % interval overlaps the parent's).
+
+Writes results/metrics.json and results/metrics.md (what it prints), and the headline figures into the evaluated
+model's manifest.json as "evaluation" (`record_evaluation`; the version hash does not cover the manifest's other
+fields, so the model's files and name stay what they were).
 """
 
 from __future__ import annotations
@@ -81,6 +89,8 @@ class Protocol:
     mm_compound_prompts: int = 6
     mm_samples: int = 11  # > metrics.MULTIMODALITY_PAIRS = 10, as T2M requires
     seed: int = 0
+    dance_repeats: int = 5  # the dance section (amd.eval.dance); 0 = skip
+    vocabulary_limit: int = 128  # held-out phrasings the vocabulary section generates (amd.eval.vocabulary_eval)
 
 
 # ----------------------------------------------------------------------------- items
@@ -325,8 +335,12 @@ def duration_figures(model: ExportedModel, data: EvalData, text: dict[str, np.nd
 # ----------------------------------------------------------------------------- the command
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+def exported_manifest_sha256(model_dir: Path) -> str:
+    """sha256 of manifest.json as `amd export` wrote it: without the "evaluation" that record_evaluation adds (an
+    evaluation must not change the name of what it evaluated; export writes json.dumps(indent=1) + newline)."""
+    manifest = json.loads((model_dir / "manifest.json").read_text())
+    manifest.pop("evaluation", None)
+    return hashlib.sha256((json.dumps(manifest, indent=1) + "\n").encode()).hexdigest()
 
 
 @dataclass
@@ -394,6 +408,7 @@ def evaluate(
     embedding_cache: str = "",
     log: Callable[[str], None] | None = None,
     evaluator_dir: str | Path | None = None,
+    parent: str | Path | None = None,
 ) -> dict:
     """Run the whole evaluation; writes metrics.json and metrics.md into `out` and returns the JSON."""
     t_start, cpu_start = time.perf_counter(), time.process_time()
@@ -491,11 +506,10 @@ def evaluate(
             add("compound", str(mode), {"multimodality": multimodality_of(ev, comp, per_k, mrng)})
         say(f"multimodality repeat {r + 1}/{proto.mm_repeats}: {time.perf_counter() - t_rep:.0f} s")
 
-    seconds = time.perf_counter() - t_start
     result: dict[str, Any] = {
         "model": {
             "version": model.version,
-            "manifest_sha256": _sha256(model.path / "manifest.json"),
+            "manifest_sha256": exported_manifest_sha256(model.path),
             "denoiser_sha256": model.manifest["files"]["denoiser.onnx"]["sha256"],
             "step": model.manifest.get("step"),
             "sampling": asdict(gen.sampling),
@@ -515,12 +529,33 @@ def evaluate(
             "mm_compound_prompts": min(proto.mm_compound_prompts, len(cs.pairs)),
             "mm_samples": proto.mm_samples,
             "seed": proto.seed,
+            "dance": proto.dance_repeats,
+            "vocabulary_limit": proto.vocabulary_limit,
         },
         "single": summarise(values["single"]),
         "compound": summarise(values["compound"]),
         "heldout_phrasings": summarise(values["heldout_phrasings"]),
         "duration": duration_figures(model, data, all_text),
     }
+    if proto.vocabulary_limit and model.manifest.get("vocabulary"):
+        from .vocabulary_eval import vocabulary_of
+
+        result["vocabulary"] = vocabulary_of(ctx, proto.vocabulary_limit, proto.seed, say)
+    if proto.dance_repeats and has_dance(data):
+        from .dance import dance_section
+
+        result["dance"] = dance_section(
+            lambda specs: [gen.features(tl) for tl in gen.timelines(specs)],
+            features_to_joints,
+            lambda feats: ev.motion(feats)["emb"],
+            data,
+            proto.dance_repeats,
+            proto.seed,
+            say,
+        )
+    if parent:
+        result["parent"] = compare_to_parent(result, json.loads(Path(parent).read_text()))
+    seconds = time.perf_counter() - t_start
     timing = {
         "seconds": round(seconds, 1),
         "cpu_seconds": round(time.process_time() - cpu_start, 1),  # all threads: the wall time of a quiet machine
@@ -535,6 +570,7 @@ def evaluate(
     md = render_markdown(result, timing, data, cs)
     (out_dir / "metrics.json").write_text(text)
     (out_dir / "metrics.md").write_text(md)
+    record_evaluation(model.path, result)
     say(md)
     say(
         f"amd evaluate: model {model.version}, evaluator {ev.sha256[:16]}, {proto.repeats} repeats "
@@ -542,6 +578,70 @@ def evaluate(
         f"{gen.segments} segment passes) -> {out_dir / 'metrics.json'}, {out_dir / 'metrics.md'}"
     )
     return result
+
+
+def has_dance(data: EvalData) -> bool:
+    from .dance import DANCE
+
+    return any(data.takes[int(ti)]["content"] == DANCE for ti, _, _ in data.windows[data.split_windows("test")])
+
+
+TEXT_ONLY_TABLES = ("single", "heldout_phrasings", "compound")
+
+
+def compare_to_parent(result: dict, parent: dict) -> dict[str, Any]:
+    """Each text-only figure of the generated rows against the parent model's: do the 95 % intervals overlap?"""
+    figures: dict[str, dict[str, dict[str, Any]]] = {}
+    overlap = total = 0
+    for table in TEXT_ONLY_TABLES:
+        for row, per in result[table].items():
+            if row == "GT":
+                continue
+            for name, v in per.items():
+                p = parent.get(table, {}).get(row, {}).get(name)
+                if p is None:
+                    continue
+                ok = abs(v["mean"] - p["mean"]) <= v["ci95"] + p["ci95"]
+                figures.setdefault(table, {}).setdefault(row, {})[name] = {"parent": p, "overlap": ok}
+                overlap, total = overlap + ok, total + 1
+    return {
+        "model": parent.get("model", {}).get("version"),
+        "overlapping": overlap,
+        "of": total,
+        "figures": figures,
+    }
+
+
+def record_evaluation(model_dir: Path, result: dict) -> None:
+    """The headline figures into the model's manifest.json (issue 3 item 10), written atomically."""
+
+    def pick(table: str, row: str, names: Sequence[str]) -> dict[str, Any]:
+        per = result.get(table, {}).get(row, {})
+        return {n: per[n] for n in names if n in per}
+
+    summary: dict[str, Any] = {
+        "results": "results/metrics.json",
+        "evaluator_sha256": result["evaluator"]["sha256"],
+        "repeats": result["repeats"]["metrics"],
+        "single": {r: pick("single", r, ("fid", "r_precision_top3", "content_acc", "foot_skate")) for r in ROWS_SINGLE},
+        "compound": {r: pick("compound", r, ("fid", "peak_jerk", "auj")) for r in ROWS_COMPOUND},
+        "heldout_phrasings": pick("heldout_phrasings", "AMD", ("r_precision_top3", "content_acc")),
+        "duration": result["duration"],
+    }
+    if "vocabulary" in result:
+        v = result["vocabulary"]
+        summary["vocabulary"] = {
+            "roc_auc": v["badge"]["calibration"].get("roc_auc_held_out_half"),
+            "known_content_acc": v["content_accuracy"]["known"],
+        }
+    if "dance" in result:
+        summary["dance"] = {"bas": result["dance"]["bas"], "fid": result["dance"]["fid"]}
+    path = model_dir / "manifest.json"
+    manifest = json.loads(path.read_text())
+    manifest["evaluation"] = summary
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(manifest, indent=1) + "\n")
+    tmp.replace(path)
 
 
 # ----------------------------------------------------------------------------- the readable table
@@ -625,7 +725,8 @@ def render_markdown(result: dict, timing: dict, data: EvalData, cs: CompoundSet)
     lines += [
         f"Regenerate: `amd evaluate --model models/{mdl['version']} --repeats {rep['metrics']} --mm-repeats "
         f"{rep['multimodality']} --single-items {rep['single_items']} --compound-items {rep['compound_items']} "
-        f"--mm-prompts {rep['mm_prompts']} --mm-compound-prompts {rep['mm_compound_prompts']} --seed {rep['seed']}` "
+        f"--mm-prompts {rep['mm_prompts']} --mm-compound-prompts {rep['mm_compound_prompts']} --seed {rep['seed']} "
+        f"--dance-repeats {rep.get('dance', 0)} --vocabulary-limit {rep.get('vocabulary_limit', 0)}` "
         "(the evaluator is retrained from amd/eval/evaluator.json when absent: same config, same weights).",
         "",
     ]
@@ -681,6 +782,31 @@ def render_markdown(result: dict, timing: dict, data: EvalData, cs: CompoundSet)
     for goal, ok, figs in goals(result):
         lines.append(f"| {goal} | {'n/a' if ok is None else ('yes' if ok else 'no')} | {figs} |")
     lines.append("")
+    if "vocabulary" in result:
+        from .vocabulary_eval import render as render_vocabulary
+
+        lines += ["## Vocabulary (issue 8)", "", render_vocabulary(result["vocabulary"]), ""]
+    if "dance" in result:
+        from .dance import render as render_dance
+
+        lines += [render_dance(result["dance"])]
+    if "parent" in result:
+        p = result["parent"]
+        lines += [
+            f"## Text-only figures against the model before the music slot ({p['model']})",
+            "",
+            f"{p['overlapping']} of {p['of']} generated-row figures have 95 % intervals overlapping the parent's.",
+            "",
+            "| table | row | metric | this | parent |",
+            "|---|---|---|---|---|",
+        ]
+        for table, rows in p["figures"].items():
+            for row, per in rows.items():
+                for name, f in per.items():
+                    if not f["overlap"]:
+                        this = result[table][row][name]
+                        lines.append(f"| {table} | {row} | {name} | {_cell(this)} | {_cell(f['parent'])} |")
+        lines.append("")
     return "\n".join(lines)
 
 
@@ -693,6 +819,8 @@ def main_evaluate(args: Any) -> int:
         mm_prompts=args.mm_prompts,
         mm_compound_prompts=args.mm_compound_prompts,
         seed=args.seed,
+        dance_repeats=args.dance_repeats,
+        vocabulary_limit=args.vocabulary_limit,
     )
     evaluate(
         args.model,
@@ -703,6 +831,7 @@ def main_evaluate(args: Any) -> int:
         checkpoint=args.checkpoint,
         evaluator_config=args.evaluator_config,
         data_dir=args.data_dir,
+        parent=args.parent,
     )
     return 0
 

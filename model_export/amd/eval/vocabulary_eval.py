@@ -165,15 +165,10 @@ def render(section: dict[str, Any]) -> str:
     )
 
 
-def main_vocabulary(args: Any) -> int:
-    """`amd vocabulary`: the section on the exported model with `amd evaluate`'s evaluator and generator."""
+def vocabulary_of(ctx: Any, limit: int | None, seed: int, say: Callable[[str], None]) -> dict[str, Any]:
+    """The section for `amd evaluate`'s context (amd.eval.evaluate.Context): its model, evaluator and generator."""
     from ..generate import load_models
-    from .evaluate import setup
 
-    def say(s: str) -> None:
-        print(s, file=sys.stderr, flush=True)
-
-    ctx = setup(args.model, args.backend, args.threads, args.checkpoint, args.evaluator_config, args.data_dir, "", say)
     models = load_models(ctx.model.path)
     gen = ctx.generator()
 
@@ -184,9 +179,21 @@ def main_vocabulary(args: Any) -> int:
         return [ctx.evaluator.contents[int(c)] for c in ctx.evaluator.motion(clips)["content"]]
 
     section = vocabulary_section(
-        models, evaluate_content, ctx.data.takes, generate=generate, limit=args.limit, seed=args.seed, log=say
+        models, evaluate_content, ctx.data.takes, generate=generate, limit=limit, seed=seed, log=say
     )
     section["evaluator"] = ctx.evaluator.sha256
+    return section
+
+
+def main_vocabulary(args: Any) -> int:
+    """`amd vocabulary`: the section alone (`amd evaluate` writes it into results/metrics.json too)."""
+    from .evaluate import setup
+
+    def say(s: str) -> None:
+        print(s, file=sys.stderr, flush=True)
+
+    ctx = setup(args.model, args.backend, args.threads, args.checkpoint, args.evaluator_config, args.data_dir, "", say)
+    section = vocabulary_of(ctx, args.limit, args.seed, say)
     print(render(section))
     if args.out:
         out = Path(args.out)
