@@ -25,7 +25,8 @@ Files written (all hashed in manifest.json):
   ../current.json {"version": ...}: the version last exported into this models root (the one served by default).
 
 The version is the first 12 hex digits of a sha256 over the files' sha256s, the data key, the opset and the
-sampling defaults (not local paths), so the same checkpoint exports to the same directory name and a CDN can serve it unchanged.
+sampling defaults (not local paths), so the same checkpoint exports to the same directory name and a CDN can
+serve it unchanged. The manifest's "evaluation" (written later by `amd evaluate`) is not part of the name.
 Export writes into a temporary directory next to the target and renames it; an existing version directory is
 never overwritten (same files: it is returned as is; anything else is refused).
 
