@@ -45,6 +45,33 @@ test('what the model knows: unknown prompts get a suggestion that fixes them, th
     await expect(studio.generateButton).toBeEnabled();
   });
 
+  await test.step('the page understands the prompt as POST /api/generate does (same badge, closest, content, style)', async () => {
+    const { version } = (await (await page.request.get('/api/models')).json()) as { version: string };
+    const spec = {
+      version: 1,
+      model: version,
+      blocks: [{ prompt: OUTSIDE, duration_s: 2, seed: 1 }],
+      modes: [],
+    };
+    const answer = await page.request.post('/api/generate', { data: spec });
+    expect(answer.status()).toBe(200);
+    const { segments } = (await answer.json()) as {
+      segments: {
+        understanding: { badge: string; content: string; style: string; nearest: { caption: string }[] };
+      }[];
+    };
+    const u = segments[0].understanding;
+    const block = studio.block(1);
+    await expect(block.getByTestId('badge')).toHaveText(u.badge);
+    await expect(block.getByTestId('closest')).toContainText(`closest: ${u.nearest[0].caption} `);
+    await expect(block.getByText(`likely ${u.content.replaceAll('-', ' ')}, ${u.style}`)).toBeVisible();
+    const shown = await block
+      .getByRole('group', { name: 'Suggestions for prompt 1' })
+      .getByRole('button')
+      .allTextContents();
+    expect(shown).toEqual(u.nearest.map((n) => n.caption).filter((c) => c !== OUTSIDE));
+  });
+
   await test.step('clicking a suggestion replaces the prompt and the badge becomes known; undo brings it back', async () => {
     const block = studio.block(1);
     const suggestion = block
