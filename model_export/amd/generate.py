@@ -37,8 +37,9 @@ from typing import Any
 import numpy as np
 import onnxruntime as ort
 
+from .core.beats import N_CHANNELS as N_MUSIC_CHANNELS
 from .core.features import features_to_joints
-from .core.music import music_violations
+from .core.music import music_violations, spec_music_from_analysis
 from .core.skeleton import FPS, N_FEATURES, Skeleton
 from .core.timeline import (
     BatchDenoiser,
@@ -284,6 +285,9 @@ def ort_denoiser(session: ort.InferenceSession, n_music: int, per_item: bool = T
 
     def feeds(x: np.ndarray, t: int, c: Conditioning, rows: slice, frames: int) -> dict[str, np.ndarray]:
         b = x[rows].shape[0]
+        # A Conditioning without music (size 0) feeds zeros with mask 0, as the model was exported.
+        music = c.music[rows, :frames] if c.music.size else np.zeros((b, frames, n_music))
+        music_mask = c.music_mask[rows, :frames] if c.music_mask.size else np.zeros((b, frames))
         return {
             "x_t": np.ascontiguousarray(x[rows, :frames], dtype=np.float32),
             "t": np.full(b, t, dtype=np.int64),
@@ -292,8 +296,8 @@ def ort_denoiser(session: ort.InferenceSession, n_music: int, per_item: bool = T
             "text_prev": c.text_prev[rows].astype(np.float32),
             "text_cur": c.text_cur[rows].astype(np.float32),
             "length": c.length[rows].astype(np.int64),
-            "music": np.zeros((b, frames, n_music), dtype=np.float32),
-            "music_mask": np.zeros((b, frames), dtype=np.float32),
+            "music": np.ascontiguousarray(music, dtype=np.float32),
+            "music_mask": np.ascontiguousarray(music_mask, dtype=np.float32),
         }
 
     def denoise(x: np.ndarray, t: int, c: Conditioning) -> tuple[np.ndarray, np.ndarray]:
@@ -396,6 +400,10 @@ def generate_clip(
             f"the spec was made with model {spec['model']!r}, this generator has {models.version!r}: "
             "set the spec's model to it (the same seeds give other motion on another model)",
         )
+    if "music" in spec and models.n_music != N_MUSIC_CHANNELS:
+        raise GenerationError(
+            "model_invalid", f"the model's music slot has {models.n_music} channels, the beat signal {N_MUSIC_CHANNELS}"
+        )
     prev = _prev_array(models, prev_features)
     strings = texts_needed(spec)
     texts = dict(zip(strings, models.text.encode(strings), strict=True))
@@ -405,8 +413,9 @@ def generate_clip(
             raise GenerationError("cancelled", "generation was cancelled")
 
     timeline = generate_timeline(
-        models.denoise(), models.shape, models.sampling, spec, texts, prev=prev, on_pass=on_segment, on_step=on_step
-    )
+        models.denoise(), models.shape, models.sampling, spec, texts, prev=prev, on_pass=on_segment, on_step=on_step,
+        music_rules=load_limits()["music"],
+    )  # fmt: skip
     features = to_features(timeline.clip, models.mean, models.std)
     joints = features_to_joints(features)
     segments = timeline.segments
@@ -445,9 +454,11 @@ def build_spec(
     seconds: Sequence[float] | None,
     modes: Sequence[str] | None,
     seed: int,
+    music: dict | None = None,
 ) -> dict:
     """The spec `amd generate` runs: one seed for every block (the noise key also holds the block index), modes
-    given once for every seam or once per seam (case-insensitive), AMD by default."""
+    given once for every seam or once per seam (case-insensitive), AMD by default; music: the spec's music
+    (amd.core.music), if any."""
     n = len(prompts)
     seams = max(n - 1, 0)
     ms = [m.upper() if m.upper() in ("AMD", "J", "I", "F") else m for m in (modes or ["AMD"])]
@@ -460,12 +471,26 @@ def build_spec(
             "schema_violation", f"{n} prompts need {n} --seconds values (or none), got {len(seconds)}"
         )
     durations = list(seconds) if seconds is not None else [2.0] * n
-    return {
+    spec: dict[str, Any] = {
         "version": 1,
         "model": version,
         "blocks": [{"prompt": p, "duration_s": d, "seed": seed} for p, d in zip(prompts, durations, strict=True)],
         "modes": ms,
     }
+    if music is not None:
+        spec["music"] = music
+    return spec
+
+
+def read_music_analysis(path: Path) -> dict:
+    """`amd generate --music FILE`: the analysis JSON /api/music/analyze returned, as the spec's music."""
+    try:
+        analysis = json.loads(path.read_text())
+    except OSError as e:
+        raise FileNotFoundError(f"music analysis {path} cannot be read: {e.strerror}") from e
+    except ValueError as e:
+        raise ValueError(f"music analysis {path} is not JSON: {e}") from e
+    return spec_music_from_analysis(analysis, load_limits()["music"])
 
 
 def write_clip(clip: dict, out: Path) -> None:
@@ -487,11 +512,18 @@ def write_clip(clip: dict, out: Path) -> None:
             os.unlink(tmp)
 
 
+def _music_summary(music: dict | None) -> str:
+    if music is None:
+        return ""
+    return f", music {music['tempo_bpm']:g} BPM ({len(music['beats'])} beats)"
+
+
 def generate_command(args: Any) -> int:
     """`amd generate` (argparse namespace from amd.cli): check the input, generate, write, print a summary."""
     out = Path(args.out)
+    music = read_music_analysis(Path(args.music)) if getattr(args, "music", None) else None
     # What can be checked without the model is checked first, so a bad prompt is refused in milliseconds.
-    provisional = build_spec("", args.prompt, args.seconds, args.mode, args.seed)
+    provisional = build_spec("", args.prompt, args.seconds, args.mode, args.seed, music)
     check_spec({**provisional, "model": ""})
     if not out.parent.is_dir():
         raise FileNotFoundError(f"folder {out.parent} does not exist: create it or choose another --out")
@@ -499,7 +531,7 @@ def generate_command(args: Any) -> int:
     seconds = args.seconds
     if seconds is None:
         seconds = [s["seconds"] for s in suggest_durations(models, list(args.prompt))]
-    spec = build_spec(models.version, args.prompt, seconds, args.mode, args.seed)
+    spec = build_spec(models.version, args.prompt, seconds, args.mode, args.seed, music)
     check_spec(spec)
     plan_units(spec, models.shape)  # a J run past the model is refused before any warning
     # Said before the (longer) generation, so the user may stop and rephrase; generation still goes ahead.
@@ -512,6 +544,6 @@ def generate_command(args: Any) -> int:
     print(
         f"amd generate: {len(spec['blocks'])} blocks ({', '.join(f'{s:g} s' for s in seconds)}), "
         f"modes {spec['modes'] or '-'}, {frames / FPS:.1f} s of motion in {clip['timings']['total_s']:.2f} s, "
-        f"model {models.version} -> {out}"
+        f"model {models.version}{_music_summary(music)} -> {out}"
     )
     return 0

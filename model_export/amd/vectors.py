@@ -16,7 +16,7 @@ import numpy as np
 from .core import noise, sampler, timeline
 from .core.beats import write_beat_vectors
 from .core.features import canonicalize, features_to_joints, joints_to_features
-from .core.music import write_music_vectors
+from .core.music import music_limits, write_music_vectors
 from .core.rotation import rotate_y
 from .core.skeleton import PARENTS, Skeleton
 from .data.prepare import load_prepared, prepared_dir
@@ -191,7 +191,8 @@ def _sampler_doc() -> dict:
 # text dimensions, P = 8 previous frames, at most 96 frames per segment.
 TIMELINE_TOY_MODEL = (
     "per item b, frame f < length, feature d (E = text width): m_d = sum_p mask_p prev_p,d / max(1, sum_p mask_p), "
-    "has = max_p mask_p, base = 0.9 x_f,d + 0.25 m_d + 0.2 has text_prev[d mod E] + 0.1 t / T + 0.05 f / length; "
+    "has = max_p mask_p, base = 0.9 x_f,d + 0.25 m_d + 0.2 has text_prev[d mod E] + 0.1 t / T + 0.05 f / length "
+    "+ 0.15 music_mask_f music_f,(d mod 4); "
     "x0_uncond = s(base), x0_cond = s(base + 0.3 text_cur[d mod E]), s(z) = z / (1 + |z|); frames >= length are 0"
 )
 TIMELINE_TOY_SHAPE = timeline.ModelShape(prev_frames=8, max_frames=96, frames_per_token=4, n_features=6)
@@ -213,6 +214,7 @@ def timeline_toy_denoiser(x: np.ndarray, t: int, c: timeline.Conditioning) -> tu
         + 0.2 * has[:, None, None] * c.text_prev[:, None, idx]
         + 0.1 * t / sampler.NUM_TRAIN_TIMESTEPS
         + 0.05 * frame[None, :, None] / c.length[:, None, None]
+        + 0.15 * c.music_mask[:, :, None] * c.music[:, :, np.arange(d) % c.music.shape[2]]
     )
     valid = (np.arange(f)[None, :] < c.length[:, None])[..., None]
     return (
@@ -233,6 +235,21 @@ _THREE_AMD = _toy_spec([("walk", 2.0, 1), ("run", 2.2, 2), ("stop", 2.4, 3)], ["
 _TWO = _toy_spec([("walk", 2.0, 5), ("run", 2.0, 6)], ["AMD"])
 _RESEEDED = {**_EVERY_MODE, "blocks": [dict(b) for b in _EVERY_MODE["blocks"]]}
 _RESEEDED["blocks"][3]["seed"] = 99
+
+
+def _toy_music(first_beat_s: float, seconds: float = 7.5) -> dict:
+    """A spec music (amd.core.music rule 1) shorter than _EVERY_MODE's 10.8 s: frames past it get no music."""
+    q = music_limits()["onset_levels"]
+    beats = [round(first_beat_s + 0.5 * k, 3) for k in range(int((seconds - first_beat_s) / 0.5) + 1)]
+    onset = [q if k % 10 == 6 else (13 * k) % (q // 4) for k in range(round(seconds * timeline.FPS))]
+    return {"title": "toy.wav", "tempo_bpm": 120.0, "beats": beats, "downbeats": beats[::4], "onset": onset}
+
+
+_MUSIC = _toy_music(0.3)
+_WITH_MUSIC = {**_EVERY_MODE, "music": _MUSIC}
+_MUSIC_SHIFTED = {**_EVERY_MODE, "music": _toy_music(0.4)}
+_RESEEDED_MUSIC = {**_RESEEDED, "music": _MUSIC}
+_ONE_BEAT = {**_THREE_AMD, "music": {**_MUSIC, "beats": [0.5], "downbeats": []}}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -258,6 +275,16 @@ TIMELINE_CASES = (
     TimelineCase("user previous motion (5 frames < P), then I", {**_TWO, "modes": ["I"]}, prev_frames=5),
     TimelineCase("partial: block 4's seed changed after every mode", _RESEEDED, previous="every mode: AMD, J, I, F"),
     TimelineCase("partial: from block 3, same spec", _THREE_AMD, previous="three blocks, AMD seams", from_block=2),
+    TimelineCase("music: every mode, the track ends before the clip", _WITH_MUSIC),
+    TimelineCase("music: user previous motion (12 frames), then I", {**_TWO, "modes": ["I"], "music": _MUSIC},
+                 prev_frames=12),
+    TimelineCase("music: one beat (no tempo) gives the clip without music", _ONE_BEAT),
+    TimelineCase("music: partial, block 4's seed changed, same music", _RESEEDED_MUSIC,
+                 previous="music: every mode, the track ends before the clip"),
+    TimelineCase("music: partial, the beats moved: nothing reused", _MUSIC_SHIFTED,
+                 previous="music: every mode, the track ends before the clip"),
+    TimelineCase("music: partial, the music removed: nothing reused", _EVERY_MODE,
+                 previous="music: every mode, the track ends before the clip"),
 )  # fmt: skip
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 import subprocess
@@ -12,7 +13,9 @@ import numpy as np
 import pytest
 import torch
 from amd.cli import main as cli_main
+from amd.core.beats import click_track
 from amd.core.features import features_to_joints
+from amd.core.music import analysis_of_track, spec_music_from_analysis
 from amd.core.timeline import Conditioning, generate_timeline
 from amd.eval.metrics import foot_skate_ratio, jerk_curve, transition_jerk, transition_window
 from amd.export import guided_step_module
@@ -99,17 +102,66 @@ def test_ort_generation_matches_the_torch_denoiser_within_1mm(models, tmp_path):
             u, cc = step(torch.from_numpy(x.astype(np.float32)), torch.full((b,), t, dtype=torch.int64),
                          *(torch.from_numpy(a.astype(np.float32)) for a in (c.prev_motion, c.prev_mask, c.text_prev,
                                                                            c.text_cur)),
-                         torch.from_numpy(c.length.astype(np.int64)), torch.zeros(b, f, models.n_music),
-                         torch.zeros(b, f))  # fmt: skip
+                         torch.from_numpy(c.length.astype(np.int64)),
+                         torch.from_numpy(c.music.astype(np.float32)),
+                         torch.from_numpy(c.music_mask.astype(np.float32)))  # fmt: skip
         return u.numpy(), cc.numpy()
 
-    spec = two_blocks(models, "I")
-    texts = dict(zip([WALK, WAVE], models.text.encode([WALK, WAVE]), strict=True))
-    joints = []
-    for denoise in (ort_denoiser(models.denoiser, models.n_music), torch_denoise):
-        t = generate_timeline(denoise, models.shape, models.sampling, spec, texts)
-        joints.append(features_to_joints(t.clip * models.std + models.mean))
-    assert np.abs(joints[0] - joints[1]).max() <= 1e-3
+    strings = [WALK, WAVE, f"{WALK}, then {WAVE}"]
+    texts = dict(zip(strings, models.text.encode(strings), strict=True))
+    for spec in (two_blocks(models, "I"), {**two_blocks(models, "F"), "music": _click_music(3.0)}):
+        joints = []
+        for denoise in (ort_denoiser(models.denoiser, models.n_music), torch_denoise):
+            t = generate_timeline(denoise, models.shape, models.sampling, spec, texts)
+            joints.append(features_to_joints(t.clip * models.std + models.mean))
+        assert np.abs(joints[0] - joints[1]).max() <= 1e-3
+
+
+def _click_music(seconds: float, tempo: float = 120.0) -> dict:
+    """The spec music of a click track (amd.core.beats.click_track) through the CLI's conversion."""
+    return spec_music_from_analysis(analysis_of_track(click_track(tempo, round(seconds * 20), first_beat_s=0.1)))
+
+
+def _without_music(denoise):
+    """The denoiser as it was before music: the Conditioning's music dropped, so ort_denoiser feeds zeros."""
+
+    def run(x, t, c):
+        return denoise(x, t, dataclasses.replace(c, music=np.zeros((0, 0, 4)), music_mask=np.zeros((0, 0))))
+
+    return run
+
+
+def test_music_changes_the_clip_and_a_spec_without_music_is_the_clip_of_before(models):
+    spec = two_blocks(models, "F")  # F: the inpainting pass gets music too
+    plain = generate_clip(models, spec)
+    strings = [WALK, WAVE, f"{WALK}, then {WAVE}"]
+    texts = dict(zip(strings, models.text.encode(strings), strict=True))
+    before = generate_timeline(_without_music(models.denoise()), models.shape, models.sampling, spec, texts)
+    assert plain["features"] == np.round(before.clip * models.std + models.mean, 6).tolist()  # bit for bit
+    music = _click_music(4.4)
+    danced = generate_clip(models, {**spec, "music": music})
+    moved = np.abs(np.asarray(danced["joints"]) - np.asarray(plain["joints"])).max()
+    assert moved > 1e-3, "the tiny model's music layer is random: music must move the joints"
+    assert danced["spec"]["music"] == music
+    silent = generate_clip(models, {**spec, "music": {**music, "beats": [0.5], "downbeats": []}})  # no tempo
+    assert silent["joints"] == plain["joints"]
+    with pytest.raises(GenerationError, match="/music/tempo_bpm: the tempo must be") as e:
+        generate_clip(models, {**spec, "music": {**music, "tempo_bpm": 12}})
+    assert e.value.code == "invalid_music"
+
+
+def test_cli_music_takes_the_analysis_json(models, model_dir, tmp_path, capsys):
+    analysis = analysis_of_track(click_track(100.0, 80, first_beat_s=0.2))
+    (tmp_path / "track.json").write_text(json.dumps(analysis))
+    out = tmp_path / "clip.json"
+    args = ["generate", "--prompt", WALK, "--seconds", "4", "--model", str(model_dir), "--out", str(out)]
+    assert cli_main([*args, "--music", str(tmp_path / "track.json")]) == 0
+    clip = json.loads(out.read_text())
+    assert clip["spec"]["music"] == spec_music_from_analysis(analysis)
+    assert "music 100 BPM (7 beats)" in capsys.readouterr().out
+    (tmp_path / "silent.json").write_text(json.dumps({**analysis, "tempo_bpm": None}))
+    assert cli_main([*args, "--music", str(tmp_path / "silent.json")]) == 2
+    assert "no beat was found in the track" in capsys.readouterr().err
 
 
 def test_one_padded_ort_call_per_step_matches_item_by_item(models):

@@ -8,11 +8,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 from amd.core import timeline as tl
+from amd.core.music import music_signal, music_window
 from amd.core.sampler import sample, sample_batch
 from amd.vectors import (
     TIMELINE_TOY_SHAPE,
     _softsign,
     _timeline_doc,
+    _toy_music,
     _toy_prev,
     _toy_texts,
     timeline_toy_denoiser,
@@ -271,6 +273,73 @@ def test_a_batch_of_timelines_equals_each_run_alone():
     ]
 
 
+# ----------------------------------------------------------------------------- music
+
+
+def _recording(calls: list):
+    def denoise(x, t, c):
+        calls.append(
+            (int(c.length[0]), c.music[0, : int(c.length[0])].copy(), c.music_mask[0, : int(c.length[0])].copy())
+        )
+        return timeline_toy_denoiser(x, t, c)
+
+    return denoise
+
+
+def test_every_pass_gets_the_music_of_its_own_clip_frames_and_none_past_the_track():
+    music = _toy_music(0.3)  # 7.5 s: the last unit lies past its end
+    s = {**with_modes(FIVE, ["AMD", "F", "I", "J"]), "music": music}
+    calls: list = []
+    t = tl.generate_timeline(_recording(calls), SHAPE, SAMPLING, s, texts_for(s))
+    signal = music_signal(music)
+    assert signal is not None and signal.mask.all() and len(signal.mask) == len(music["onset"])
+    starts = tl.unit_starts(t.units)
+    assert [(u.first, u.last) for u in t.units] == [(0, 0), (1, 1), (2, 2), (3, 4)]
+    la = min(t.units[1].frames, tl.f_context(SHAPE))
+    lb = min(t.units[2].frames, tl.f_context(SHAPE))
+    # the unit passes in order, then F's pass at the seam before unit 2 (Python assembles after sampling)
+    want = [(u.frames, starts[k]) for k, u in enumerate(t.units)] + [(la + lb, starts[2] - la)]
+    per_pass = [calls[k * SAMPLING.steps] for k in range(len(calls) // SAMPLING.steps)]
+    assert len(per_pass) == len(want)
+    for (frames, start), (length, got, mask) in zip(want, per_pass, strict=True):
+        ch, m = music_window(signal, start, frames)
+        assert length == frames and np.array_equal(got, ch) and np.array_equal(mask, m)
+    n = len(music["onset"]) - starts[3]  # unit 3 (blocks 3-4 joined) runs past the track's last frame
+    last = per_pass[3]
+    assert 0 < n < t.units[3].frames and last[2][:n].all() and not last[2][n:].any() and not last[1][n:].any()
+
+
+def test_no_music_or_music_without_a_tempo_is_the_plain_clip_and_music_changes_it():
+    plain = run(FIVE)
+    one_beat = run({**FIVE, "music": {**_toy_music(0.3), "beats": [0.5], "downbeats": []}})
+    assert np.array_equal(plain.clip, one_beat.clip) and one_beat.music is not None and not one_beat.music.mask.any()
+    danced = run({**FIVE, "music": _toy_music(0.3)})
+    assert np.abs(danced.clip - plain.clip).max() > 1e-3
+    assert danced.spec["music"] == _toy_music(0.3) and "music" not in plain.spec
+
+
+def test_partial_regeneration_reuses_only_under_the_same_music():
+    music = _toy_music(0.3)
+    first = run({**FIVE, "music": music})
+    reseeded = {**FIVE, "music": music, "blocks": [dict(b) for b in FIVE["blocks"]]}
+    reseeded["blocks"][3]["seed"] = 42
+    assert run(reseeded, previous=first).reused == 3
+    assert run({**reseeded, "music": {**music, "title": "other name.wav"}}, previous=first).reused == 3
+    assert run({**reseeded, "music": _toy_music(0.35)}, previous=first).reused == 0
+    assert run(reseeded | {"music": None}, previous=first).reused == 0
+    again = run({**FIVE, "music": music}, previous=first)
+    assert again.reused == 5 and np.array_equal(again.clip, first.clip)
+
+
+def test_a_batch_with_and_without_music_equals_each_run_alone():
+    specs = [{**FIVE, "music": _toy_music(0.3)}, with_modes(FIVE, ["F", "J", "I", "AMD"]),
+             {**with_modes(FIVE, ["F", "AMD", "F", "I"]), "music": _toy_music(0.1, 4.0)}]  # fmt: skip
+    texts = texts_for(*specs)
+    batch = tl.generate_timelines(timeline_toy_denoiser, SHAPE, SAMPLING, specs, texts)
+    for s, got in zip(specs, batch, strict=True):
+        assert np.array_equal(got.clip, run(s, texts=texts).clip)
+
+
 # ----------------------------------------------------------------------------- vectors
 
 
@@ -302,5 +371,13 @@ def test_timeline_vectors_are_what_the_contract_gives():
         assert np.abs(t.clip.ravel() - want["clip"]).max() <= doc["tolerance"], case["name"]
     names = {c["name"] for c in doc["cases"]}
     assert any("J refused" in n for n in names) and any(c.get("previous") for c in doc["cases"])
+    # music cases whose toy model reads the music: a port that drops it fails them
+    music = [c for c in doc["cases"] if "music" in c["spec"]]
+    assert len(music) >= 4 and any(c.get("previous") for c in music)
+    by_name = {c["name"]: c for c in doc["cases"]}
+    with_music = by_name["music: every mode, the track ends before the clip"]["expect"]["clip"]
+    assert np.abs(np.asarray(with_music) - by_name["every mode: AMD, J, I, F"]["expect"]["clip"]).max() > 1e-3
+    one_beat = by_name["music: one beat (no tempo) gives the clip without music"]["expect"]["clip"]
+    assert one_beat == by_name["three blocks, AMD seams"]["expect"]["clip"]
     modes = {m for c in doc["cases"] for m in c["spec"]["modes"]}
     assert modes == set(tl.MODES)

@@ -6,8 +6,9 @@ backend, the evaluator and the studio's browser generation all follow. Everythin
 
 THE CONTRACT
 
-Inputs. spec = {"blocks": [{"prompt", "duration_s", "seed"}], "modes": [one of "AMD", "J", "I", "F" per seam]}
-(already validated against limits.json; `plan_units` re-checks what the algorithm relies on). The model shape:
+Inputs. spec = {"blocks": [{"prompt", "duration_s", "seed"}], "modes": [one of "AMD", "J", "I", "F" per seam],
+optionally "music"} (already validated against limits.json; `plan_units` re-checks what the algorithm relies on;
+"music" is amd.core.music's rule 1, the track to dance to). The model shape:
 P = prev_frames, max_frames, frames_per_token, D = n_features (263). Sampling: steps, eta, w, variant
 (manifest.json "sampling"). texts: prompt string -> embedding (E floats, 384 for MiniLM), for every string of
 `texts_needed(spec)`. Optionally the user's previous motion for block 0 (normalised, (n, D), n >= 1).
@@ -29,11 +30,18 @@ P = prev_frames, max_frames, frames_per_token, D = n_features (263). Sampling: s
    - mode "AMD": the last min(frames, P) frames of unit u-1's RAW segment (step 4), mask 1; text_prev = the
      embedding of the prompt of block first-1 (the last block of unit u-1).
    text_cur = the embedding of the unit's text; length = frames.
+   Music (every pass, also F's in step 5): signal = amd.core.music.music_signal(spec["music"]) (the beat signal
+   of the whole track, amd.core.beats.music_beat_signal(beats, onset / Q, len(onset), downbeats)); a pass over
+   clip frames [a, a + L) gets music = its channels on those frames (L, 4) and music_mask = its mask there (L,)
+   (`music_window`): frames at or past len(onset) get zeros and mask 0, and without "music" (or with fewer than
+   2 beats) every pass gets zeros and mask 0, exactly what the model saw before music existed. Unit u covers
+   [start_u, start_u + frames) (step 5); the previous-motion frames carry no music (the denoiser has no music
+   input for them).
 4. Raw segments. raw_u = sampler.sample(model, (frames, D), steps, eta, w, seed, segment, variant) with the
    unit's conditioning: one (frames, D) float64 array per unit. Units are sampled in order; only an AMD unit
    depends on its predecessor (through its raw segment, never through the assembled clip). The model is the
-   exported step (amd.generate.ort_denoiser): inputs cast to float32, t as int64, music and music_mask zeros
-   (no music yet), outputs (x0_uncond, x0_cond) widened back to float64 by the sampler.
+   exported step (amd.generate.ort_denoiser): inputs cast to float32 (music and music_mask included), t as
+   int64, outputs (x0_uncond, x0_cond) widened back to float64 by the sampler.
 5. Assembly (`assemble_start`, `apply_seam`, `f_pass_item`). clip = raw_0, then raw_1, ... concatenated;
    start_u = the clip frame where unit u starts. Then, before anything else, if there is a user previous
    motion: clip[0:H] = seam_blend(prev, clip[0:H]). Then the seams in order u = 1, 2, ... (each sees the result
@@ -49,7 +57,8 @@ P = prev_frames, max_frames, frames_per_token, D = n_features (263). Sampling: s
      features of a frame alike), sampler.sample(model, (La+Lb, D), ..., seed = blocks[b].seed, segment =
      F_SEGMENT_BASE + (b - 1), known, mask) where b = unit u's first block (the seam's index is b - 1), with
      prev_motion/prev_mask/text_prev zeros, text_cur = the embedding of prompt[b-1] + JOIN_TEXT + prompt[b],
-     length La+Lb. Then clip[s-hf : s+hf] = pass[La-hf : La+hf]: only the window changes.
+     length La+Lb, music the window of clip frames [s-La, s+Lb). Then clip[s-hf : s+hf] = pass[La-hf : La+hf]:
+     only the window changes.
 6. seam_blend(before, head) with H = SEAM_HALF = 5 frames (SEAM_WINDOW_S = 0.5 s centred on the seam: its new
    half): e = 2 before[-1] - before[-2] (the previous motion continued one frame at its last velocity; e =
    before[-1] when only one frame is given), d = e - head[0], head'[k] = head[k] + w_k d for k = 0..H-1 with
@@ -66,8 +75,9 @@ P = prev_frames, max_frames, frames_per_token, D = n_features (263). Sampling: s
 Partial regeneration (`reusable_units`). Given the earlier Timeline of the same model and sampling and a new
 spec, a unit's raw segment is reused when the unit (blocks first..last, frames, text, seed, segment, mode) is
 equal to the earlier one at the same index, every unit before it is reused too, its last block is before
-`from_block` (None: no block is forced), and the user previous motion is the same (the embeddings are the
-model's, so the same text is taken to have the same embedding). Everything else is sampled again, and the
+`from_block` (None: no block is forced), the user previous motion is the same, and the music signal is the
+same (channels and mask equal, or no music both times; the embeddings are the model's, so the same text is
+taken to have the same embedding). Everything else is sampled again, and the
 assembly (step 5) always runs over all raw segments, so the result equals a fresh generation of the new spec
 bit for bit. With an AMD seam before the first regenerated unit, every frame before that unit is unchanged; an
 I or F seam there also rewrites the last H (I) or hf (F) frames of the unit before it. A port keeps the raw
@@ -77,8 +87,8 @@ Batching. `generate_timelines` runs many timelines in lockstep: round r samples 
 has one (one `sample_batch`, one denoiser call per step), then the seams are assembled in rounds by seam index
 with every F pass of a round in one batch. Each timeline's result is the same as running it alone whenever the
 denoiser's item b does not depend on the other items (true of the ONNX callable, which runs item by item).
-Items of a batch are padded to the longest on the frame axis; the noise of the valid prefix is unchanged
-(sample_batch) and the denoiser masks frames past `length`.
+Items of a batch are padded to the longest on the frame axis (music with zeros, mask 0); the noise of the valid
+prefix is unchanged (sample_batch) and the denoiser masks frames past `length`.
 """
 
 from __future__ import annotations
@@ -90,6 +100,8 @@ from typing import Any
 
 import numpy as np
 
+from .beats import N_CHANNELS, BeatSignal
+from .music import music_signal, music_window, same_signal
 from .sampler import DEFAULT_ETA, DEFAULT_STEPS, DEFAULT_VARIANT, DEFAULT_W, OnStep, Variant, sample_batch
 from .skeleton import FPS, N_FEATURES
 
@@ -140,15 +152,28 @@ class Sampling:
         )
 
 
+def _no_music() -> np.ndarray:
+    return np.zeros((0, 0, N_CHANNELS))
+
+
+def _no_music_mask() -> np.ndarray:
+    return np.zeros((0, 0))
+
+
 @dataclass
 class Conditioning:
-    """The denoiser's inputs besides x_t and t, for a batch of B items (float64; music is left to the callable)."""
+    """The denoiser's inputs besides x_t and t, for a batch of B items (float64).
+
+    music / music_mask: the beat signal of each item's frames (step 3); left empty (size 0) by callers that
+    have no music, which the callable reads as zeros with mask 0."""
 
     prev_motion: np.ndarray  # (B, P, D)
     prev_mask: np.ndarray  # (B, P)
     text_prev: np.ndarray  # (B, E)
     text_cur: np.ndarray  # (B, E)
     length: np.ndarray  # (B,) int64 frames; x_t rows >= length[b] are padding
+    music: np.ndarray = field(default_factory=_no_music)  # (B, F, 4), or size 0: none
+    music_mask: np.ndarray = field(default_factory=_no_music_mask)  # (B, F), or size 0: none
 
 
 # denoise(x_t (B, F, D) float64, t, conditioning) -> (x0_uncond, x0_cond), each (B, F, D); rows past length[b]
@@ -182,6 +207,7 @@ class Timeline:
     sampling: Sampling | None = None
     reused: int = 0  # leading units taken from the earlier timeline
     seconds: list[float] = field(default_factory=list)  # per sampler pass this timeline took part in
+    music: BeatSignal | None = None  # the spec's music signal (step 3), None without music
 
 
 # ----------------------------------------------------------------------------- plan
@@ -360,6 +386,8 @@ class _Pass:
     text_cur: np.ndarray
     known: np.ndarray | None = None  # (frames, D)
     keep: np.ndarray | None = None  # (frames,) 1 = known frame
+    music: np.ndarray | None = None  # (frames, 4), None = zeros
+    music_mask: np.ndarray | None = None  # (frames,)
 
 
 def _run_passes(
@@ -367,12 +395,18 @@ def _run_passes(
 ) -> list[np.ndarray]:
     """All items through one sample_batch (padded to the longest); returns each item's (frames, D)."""
     b, f, d = len(items), max(it.frames for it in items), shape.n_features
+    music, music_mask = np.zeros((b, f, N_CHANNELS)), np.zeros((b, f))
+    for i, it in enumerate(items):
+        if it.music is not None and it.music_mask is not None:
+            music[i, : it.frames], music_mask[i, : it.frames] = it.music, it.music_mask
     cond = Conditioning(
         prev_motion=np.stack([it.prev_motion for it in items]),
         prev_mask=np.stack([it.prev_mask for it in items]),
         text_prev=np.stack([it.text_prev for it in items]),
         text_cur=np.stack([it.text_cur for it in items]),
         length=np.array([it.frames for it in items], dtype=np.int64),
+        music=music,
+        music_mask=music_mask,
     )
     known = mask = None
     if any(it.known is not None for it in items):
@@ -401,13 +435,17 @@ def _run_passes(
 
 
 def reusable_units(
-    previous: Timeline | None, units: Sequence[Unit], prev: np.ndarray | None, from_block: int | None = None
+    previous: Timeline | None,
+    units: Sequence[Unit],
+    prev: np.ndarray | None,
+    from_block: int | None = None,
+    music: BeatSignal | None = None,
 ) -> int:
     """How many leading units' raw segments of `previous` the new plan reuses (see the contract); from_block
-    None = no block is forced to regenerate."""
+    None = no block is forced to regenerate; music: the new spec's music signal."""
     if from_block is None:
         from_block = units[-1].last + 1 if units else 0
-    if previous is None:
+    if previous is None or not same_signal(previous.music, music):
         return 0
     if (previous.prev is None) != (prev is None) or (
         prev is not None and previous.prev is not None and not np.array_equal(previous.prev, prev)
@@ -433,7 +471,7 @@ def unit_starts(units: Sequence[Unit]) -> list[int]:
 
 def f_pass_item(
     spec: Mapping[str, Any], units: Sequence[Unit], u: int, clip: np.ndarray, texts: Mapping[str, np.ndarray],
-    shape: ModelShape,
+    shape: ModelShape, music: BeatSignal | None = None,
 ) -> tuple[_Pass, int, int]:  # fmt: skip
     """F's inpainting pass at the seam before unit u (step 5, "F"); returns (item, La, hf)."""
     s = unit_starts(units)[u]
@@ -445,8 +483,10 @@ def f_pass_item(
     b, blocks = units[u].first, spec["blocks"]
     text_cur = _embedding(texts, blocks[b - 1]["prompt"] + JOIN_TEXT + blocks[b]["prompt"])
     motion, mask = _right_aligned(None, shape.prev_frames, shape.n_features)
+    channels, music_mask = music_window(music, s - la, la + lb)
     item = _Pass(la + lb, int(blocks[b]["seed"]), F_SEGMENT_BASE + b - 1, motion, mask, np.zeros_like(text_cur),
-                 text_cur, known=clip[s - la : s + lb].copy(), keep=keep)  # fmt: skip
+                 text_cur, known=clip[s - la : s + lb].copy(), keep=keep, music=channels,
+                 music_mask=music_mask)  # fmt: skip
     return item, la, hf
 
 
@@ -478,12 +518,14 @@ def generate_timelines(
     on_pass: OnPass | None = None,
     on_step: OnStep | None = None,
     clock: Callable[[], float] | None = None,
+    music_rules: Mapping[str, Any] | None = None,
 ) -> list[Timeline]:
     """Generate every spec's timeline by the contract, batched across timelines (see "Batching").
 
     prevs[j]: timeline j's user previous motion (normalised, (n, D)) or None. previous[j] / from_blocks[j]:
-    partial regeneration (default: none / no block forced). Raises GenerationError for a spec the model cannot take (all
-    specs are planned before anything is sampled).
+    partial regeneration (default: none / no block forced). music_rules: limits.json "music" (default: the
+    repository's file). Raises GenerationError for a spec the model cannot take (all specs are planned before
+    anything is sampled).
     """
     import time
 
@@ -495,6 +537,7 @@ def generate_timelines(
     if not (len(prevs) == len(previous) == len(from_blocks) == n):
         raise ValueError("prevs, previous and from_blocks need one entry per spec")
     plans = [plan_units(s, shape) for s in specs]
+    signals = [music_signal(s.get("music"), music_rules) if s.get("music") is not None else None for s in specs]
     prev_arrays = [None if p is None else np.asarray(p, dtype=np.float64) for p in prevs]
     for p in prev_arrays:
         if p is not None and (p.ndim != 2 or p.shape[1] != shape.n_features or len(p) < 1):
@@ -504,7 +547,7 @@ def generate_timelines(
     raws: list[list[np.ndarray | None]] = [[None] * len(p) for p in plans]
     reused = []
     for j in range(n):
-        k = reusable_units(previous[j], plans[j], prev_arrays[j], from_blocks[j])
+        k = reusable_units(previous[j], plans[j], prev_arrays[j], from_blocks[j], signals[j])
         old = previous[j]
         if k and old is not None:
             if old.shape != shape or old.sampling != sampling:
@@ -523,7 +566,9 @@ def generate_timelines(
             before = raws[j][u - 1] if u > 0 else None
             motion, mask, tp, tc = conditioning(specs[j], plans[j], u, before, prev_arrays[j], texts, shape)
             unit = plans[j][u]
-            items.append(_Pass(unit.frames, unit.seed, unit.segment, motion, mask, tp, tc))
+            channels, music_mask = music_window(signals[j], unit_starts(plans[j])[u], unit.frames)
+            items.append(_Pass(unit.frames, unit.seed, unit.segment, motion, mask, tp, tc, music=channels,
+                               music_mask=music_mask))  # fmt: skip
         t0 = clock()
         outs = _run_passes(denoise, items, shape, sampling, on_step)
         dt = clock() - t0
@@ -546,7 +591,7 @@ def generate_timelines(
                     apply_seam(clips[j], plans[j], u)
         if not f_todo:
             continue
-        made = [f_pass_item(specs[j], plans[j], u, clips[j], texts, shape) for j in f_todo]
+        made = [f_pass_item(specs[j], plans[j], u, clips[j], texts, shape, signals[j]) for j in f_todo]
         t0 = clock()
         outs = _run_passes(denoise, [m[0] for m in made], shape, sampling, on_step)
         dt = clock() - t0
@@ -560,7 +605,11 @@ def generate_timelines(
 
     return [
         Timeline(
-            spec={"blocks": [dict(b) for b in specs[j]["blocks"]], "modes": list(specs[j]["modes"])},
+            spec={
+                "blocks": [dict(b) for b in specs[j]["blocks"]],
+                "modes": list(specs[j]["modes"]),
+                **({"music": specs[j]["music"]} if specs[j].get("music") is not None else {}),
+            },
             units=plans[j],
             raw=done_raws[j],
             clip=clips[j],
@@ -570,6 +619,7 @@ def generate_timelines(
             sampling=sampling,
             reused=reused[j],
             seconds=seconds[j],
+            music=signals[j],
         )
         for j in range(n)
     ]
@@ -587,11 +637,12 @@ def generate_timeline(
     from_block: int | None = None,
     on_pass: OnPass | None = None,
     on_step: OnStep | None = None,
+    music_rules: Mapping[str, Any] | None = None,
 ) -> Timeline:
     """One timeline (generate_timelines with one spec)."""
     return generate_timelines(
         denoise, shape, sampling, [spec], texts, prevs=[prev], previous=[previous], from_blocks=[from_block],
-        on_pass=on_pass, on_step=on_step,
+        on_pass=on_pass, on_step=on_step, music_rules=music_rules,
     )[0]  # fmt: skip
 
 

@@ -3,6 +3,7 @@
 import { readFileSync } from 'node:fs';
 import { fileURLToPath } from 'node:url';
 import { describe, expect, it } from 'vitest';
+import { N_CHANNELS } from './beats';
 import { NUM_TRAIN_TIMESTEPS } from './sampler';
 import {
   F_SEGMENT_BASE,
@@ -106,7 +107,8 @@ function toyDenoiser(x: Float64Array, t: number, c: Conditioning): [Float64Array
         0.25 * m[k] +
         0.2 * has * c.textPrev[k % e] +
         (0.1 * t) / NUM_TRAIN_TIMESTEPS +
-        (0.05 * f) / c.length;
+        (0.05 * f) / c.length +
+        0.15 * c.musicMask[f] * c.music[f * N_CHANNELS + (k % N_CHANNELS)];
       uncond[f * d + k] = softsign(base);
       cond[f * d + k] = softsign(base + 0.3 * c.textCur[k % e]);
     }
@@ -195,6 +197,15 @@ describe('generateTimeline against testdata/timeline.json', () => {
       expect(streamed.filter((s) => s.reused)).toHaveLength(r.reused);
     });
   }
+});
+
+describe('music in the vectors', () => {
+  it('has cases with music, one of them a partial regeneration, and a model that reads it', () => {
+    const music = vectors.cases.filter((c) => c.spec.music !== undefined);
+    expect(music.length).toBeGreaterThanOrEqual(4);
+    expect(music.some((c) => c.previous !== undefined)).toBe(true);
+    expect((vectors as unknown as { model: string }).model).toContain('music_mask_f music_f');
+  });
 });
 
 describe('planUnits', () => {

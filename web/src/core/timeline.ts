@@ -13,7 +13,14 @@
  * every unit has ≥ MIN_BLOCK_FRAMES and La, Lb ≤ their frames), which later seams and later units have not
  * touched yet in either order, and the raw segments that condition later units are never modified.
  * Batching across timelines (Python's `generate_timelines`) has no counterpart: the browser runs one.
+ *
+ * Music (step 3): the spec's optional `music` (core/music.ts) gives the beat signal of the whole track; every
+ * pass over clip frames [a, a + L) (each unit, F's inpainting pass) gets its window (`musicWindow`: zeros and
+ * mask 0 past the track, and everywhere without music), and partial regeneration reuses nothing when the
+ * signal differs.
  */
+import type { BeatSignal } from './beats';
+import { musicSignal, musicWindow, sameSignal, type SpecMusic } from './music';
 import { sample, type ModelOutput, type OnStep, type Variant } from './sampler';
 
 export const FPS = 20;
@@ -65,15 +72,18 @@ export interface BlockSpec {
 export interface TimelineSpecLike {
   blocks: readonly BlockSpec[];
   modes: readonly string[];
+  music?: SpecMusic | null;
 }
 
-/** The denoiser's inputs besides x_t and t, for one item (float64; music is left to the callable). */
+/** The denoiser's inputs besides x_t and t, for one item (float64). */
 export interface Conditioning {
   prevMotion: Float64Array; // P × D
   prevMask: Float64Array; // P
   textPrev: Float64Array; // E
   textCur: Float64Array; // E
   length: number; // frames
+  music: Float64Array; // length × 4, frame-major: the beat signal of the pass's clip frames (zeros: none)
+  musicMask: Float64Array; // length
 }
 
 /** denoise(x_t (frames × D), t, conditioning) -> (x0_uncond, x0_cond). */
@@ -108,6 +118,7 @@ export interface Timeline {
   sampling: Sampling;
   reused: number; // leading units taken from the earlier timeline
   seconds: number[]; // per sampler pass
+  music: BeatSignal | null; // the spec's music signal (step 3), null without music
 }
 
 // ----------------------------------------------------------------------------- plan
@@ -273,7 +284,7 @@ function embedding(texts: Texts, text: string): Float64Array {
   return Float64Array.from(v);
 }
 
-/** The conditioning of unit u (step 3). */
+/** The conditioning of unit u (step 3); music: the spec's signal (null: none). */
 export function conditioning(
   spec: TimelineSpecLike,
   units: readonly Unit[],
@@ -282,6 +293,7 @@ export function conditioning(
   prev: Float64Array | null,
   texts: Texts,
   shape: ModelShape,
+  music: BeatSignal | null = null,
 ): Conditioning {
   const unit = units[u];
   const blocks = spec.blocks;
@@ -297,7 +309,16 @@ export function conditioning(
     textPrev = embedding(texts, blocks[unit.first - 1].prompt);
   }
   const [prevMotion, prevMask] = rightAligned(source, shape.prevFrames, shape.nFeatures);
-  return { prevMotion, prevMask, textPrev, textCur, length: unit.frames };
+  const window = musicWindow(music, unitStarts(units)[u], unit.frames);
+  return {
+    prevMotion,
+    prevMask,
+    textPrev,
+    textCur,
+    length: unit.frames,
+    music: window.music,
+    musicMask: window.mask,
+  };
 }
 
 interface Pass {
@@ -366,9 +387,10 @@ export function reusableUnits(
   units: readonly Unit[],
   prev: Float64Array | null,
   fromBlock: number | null = null,
+  music: BeatSignal | null = null,
 ): number {
   const from = fromBlock ?? (units.length ? units[units.length - 1].last + 1 : 0);
-  if (previous === null) return 0;
+  if (previous === null || !sameSignal(previous.music, music)) return 0;
   if ((previous.prev === null) !== (prev === null)) return 0;
   if (prev !== null && previous.prev !== null && !sameArray(previous.prev, prev)) return 0;
   let n = 0;
@@ -407,6 +429,7 @@ function fPassItem(
   clip: Float64Array,
   texts: Texts,
   shape: ModelShape,
+  music: BeatSignal | null,
 ): [Pass, number, number] {
   const d = shape.nFeatures;
   const s = unitStarts(units)[u];
@@ -422,11 +445,20 @@ function fPassItem(
   const blocks = spec.blocks;
   const textCur = embedding(texts, blocks[b - 1].prompt + JOIN_TEXT + blocks[b].prompt);
   const [prevMotion, prevMask] = rightAligned(null, shape.prevFrames, d);
+  const window = musicWindow(music, s - la, la + lb);
   const item: Pass = {
     frames: la + lb,
     seed: blocks[b].seed,
     segment: F_SEGMENT_BASE + b - 1,
-    cond: { prevMotion, prevMask, textPrev: new Float64Array(textCur.length), textCur, length: la + lb },
+    cond: {
+      prevMotion,
+      prevMask,
+      textPrev: new Float64Array(textCur.length),
+      textCur,
+      length: la + lb,
+      music: window.music,
+      musicMask: window.mask,
+    },
     known: clip.slice((s - la) * d, (s + lb) * d),
     keep,
   };
@@ -507,7 +539,8 @@ export async function generateTimeline(
     }
   }
   const previous = options.previous ?? null;
-  let k = reusableUnits(previous, units, prev, options.fromBlock ?? null);
+  const music = musicSignal(spec.music ?? null);
+  let k = reusableUnits(previous, units, prev, options.fromBlock ?? null, music);
   if (
     k &&
     previous !== null &&
@@ -529,7 +562,7 @@ export async function generateTimeline(
       raw.push(previous.raw[u].slice());
     } else {
       options.checkCancel?.();
-      const cond = conditioning(spec, units, u, u > 0 ? raw[u - 1] : null, prev, texts, shape);
+      const cond = conditioning(spec, units, u, u > 0 ? raw[u - 1] : null, prev, texts, shape, music);
       const t0 = clock();
       const out = await runPass(
         denoise,
@@ -547,7 +580,7 @@ export async function generateTimeline(
     if (u > 0) {
       if (unit.mode === 'F') {
         options.checkCancel?.();
-        const [item, la, hf] = fPassItem(spec, units, u, clip, texts, shape);
+        const [item, la, hf] = fPassItem(spec, units, u, clip, texts, shape, music);
         const t0 = clock();
         const out = await runPass(
           denoise,
@@ -578,7 +611,11 @@ export async function generateTimeline(
   }
 
   return {
-    spec: { blocks: spec.blocks.map((b) => ({ ...b })), modes: [...spec.modes] },
+    spec: {
+      blocks: spec.blocks.map((b) => ({ ...b })),
+      modes: [...spec.modes],
+      ...(spec.music !== undefined && spec.music !== null ? { music: spec.music } : {}),
+    },
     units,
     raw,
     clip,
@@ -590,6 +627,7 @@ export async function generateTimeline(
     sampling,
     reused: k,
     seconds,
+    music,
   };
 }
 
