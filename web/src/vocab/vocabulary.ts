@@ -166,21 +166,32 @@ export function similarities(vocab: Vocabulary, embedding: ArrayLike<number>): F
   if (embedding.length !== dim)
     throw new RangeError(`embedding has ${embedding.length} values, expected ${dim}`);
   const n = vocab.captions.length;
+  const e = Float64Array.from(embedding); // one monomorphic typed array for the inner loop
   const out = new Float64Array(n);
   for (let i = 0; i < n; i++) {
     let dot = 0;
     const row = i * dim;
-    for (let k = 0; k < dim; k++) dot += bank[row + k] * embedding[k];
+    for (let k = 0; k < dim; k++) dot += bank[row + k] * e[k];
     out[i] = dot / 127;
   }
   return out;
 }
 
-/** Bank indices by similarity, highest first; ties keep bank order (numpy's stable argsort of -sims). */
+/**
+ * The `count` bank indices of highest similarity, highest first; ties keep bank order (the head of numpy's
+ * stable argsort of -sims). A selection, not a sort of the whole bank: count is 10, the bank thousands.
+ */
 export function rankOrder(sims: Float64Array, count: number): number[] {
-  const order = Array.from(sims.keys());
-  order.sort((a, b) => sims[b] - sims[a] || a - b);
-  return order.slice(0, count);
+  const top: number[] = [];
+  for (let i = 0; i < sims.length; i++) {
+    const s = sims[i];
+    if (top.length === count && s <= sims[top[count - 1]]) continue;
+    let at = top.length;
+    while (at > 0 && sims[top[at - 1]] < s) at--; // after every equal one: an earlier index stays ahead
+    top.splice(at, 0, i);
+    if (top.length > count) top.pop();
+  }
+  return top;
 }
 
 export function badgeOf(similarity: number, thresholds: Vocabulary['thresholds']): Badge {
