@@ -6,6 +6,7 @@ import { existsSync, readFileSync, readdirSync } from 'node:fs';
 import { spawnSync } from 'node:child_process';
 import { fileURLToPath, pathToFileURL } from 'node:url';
 import { beforeAll, describe, expect, it } from 'vitest';
+import { specMusicFromAnalysis, type SpecMusic } from '../core/music';
 import { GenerationEngine } from './engine';
 import { MODEL_FILE_NAMES, type FetchFn } from './modelFiles';
 import { GenerationError, type SegmentEvent, type TimelineSpec } from './types';
@@ -96,6 +97,21 @@ function spec3(
   };
 }
 
+/** A 5 s track's spec music (shorter than spec3's 6.6 s: the last frames get no music), as the page makes it. */
+function music5s(): SpecMusic {
+  const beats = Array.from({ length: 10 }, (_, k) => 0.15 + 0.5 * k);
+  const values = Array.from({ length: 100 }, (_, f) => (f % 10 === 3 ? 1 : 0.1 + 0.05 * Math.sin(f)));
+  return specMusicFromAnalysis(
+    {
+      tempo_bpm: 120,
+      beats_s: beats,
+      downbeats_s: beats.filter((_, k) => k % 4 === 0),
+      onset: { fps: 20, values },
+    },
+    { title: 'click.wav' },
+  );
+}
+
 function maxAbsDiff(a: ArrayLike<number>, b: ArrayLike<number>): number {
   expect(a.length).toBe(b.length);
   let worst = 0;
@@ -125,7 +141,11 @@ describe('GenerationEngine on the tiny model', () => {
   }, 300_000);
 
   it('generates the same joints as the Python reference (amd.generate), within 1 mm', async () => {
-    const specs = [spec3(server.version), spec3(server.version, [7, 8, 9], ['F', 'J'])];
+    const specs = [
+      spec3(server.version),
+      spec3(server.version, [7, 8, 9], ['F', 'J']),
+      { ...spec3(server.version, [7, 8, 9], ['F', 'AMD']), music: music5s() },
+    ];
     const script = [
       'import json, sys',
       'from amd.generate import load_models, generate_clip, suggest_durations',
@@ -142,8 +162,9 @@ describe('GenerationEngine on the tiny model', () => {
     for (const [i, spec] of specs.entries()) {
       const got = await engine.generate(spec);
       const worst = maxAbsDiff(got.clip.joints, ref.clips[i].flat(2));
+      const music = spec.music === undefined ? '' : ', with music';
       console.log(
-        `modes ${spec.modes.join(',')}: largest joint difference browser vs Python ${(worst * 1000).toFixed(4)} mm`,
+        `modes ${spec.modes.join(',')}${music}: largest joint difference browser vs Python ${(worst * 1000).toFixed(4)} mm`,
       );
       expect(worst).toBeLessThanOrEqual(1e-3);
     }
@@ -153,6 +174,18 @@ describe('GenerationEngine on the tiny model', () => {
       expect(d.seconds).toBe(ref.durations[i].seconds);
       expect(maxAbsDiff(d.probs, ref.durations[i].probs)).toBeLessThan(1e-4);
     }
+  }, 120_000);
+
+  it('feeds the music to the model: music moves the joints, a track without a tempo does not', async () => {
+    const plain = await engine.generate(spec3(server.version, [7, 8, 9], ['F', 'AMD']));
+    const music = music5s();
+    const danced = await engine.generate({ ...spec3(server.version, [7, 8, 9], ['F', 'AMD']), music });
+    expect(maxAbsDiff(danced.clip.joints, plain.clip.joints)).toBeGreaterThan(1e-3);
+    const silent = await engine.generate({
+      ...spec3(server.version, [7, 8, 9], ['F', 'AMD']),
+      music: { ...music, beats: [0.5], downbeats: [] },
+    });
+    expect(Array.from(silent.clip.joints)).toEqual(Array.from(plain.clip.joints));
   }, 120_000);
 
   it('streams one segment per unit, each a prefix of the final clip up to its final frames', async () => {

@@ -226,6 +226,8 @@ export class GenerationEngine {
           textPrev: Float32Array.from(c.textPrev),
           prevMotion: Float32Array.from(c.prevMotion),
           prevMask: Float32Array.from(c.prevMask),
+          music: Float32Array.from(c.music),
+          musicMask: Float32Array.from(c.musicMask),
         };
         feeds.set(c, feed);
       }

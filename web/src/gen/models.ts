@@ -121,6 +121,9 @@ export interface SegmentCondition {
   /** prevFrames × nFeatures, right-aligned; rows with prevMask 0 are ignored. */
   prevMotion: Float32Array;
   prevMask: Float32Array;
+  /** frames × nMusic (the beat signal of the pass's frames) and frames; absent: zeros, mask 0 (no music). */
+  music?: Float32Array;
+  musicMask?: Float32Array;
 }
 
 export class DenoiserStep {
@@ -145,8 +148,8 @@ export class DenoiserStep {
       text_prev: new ort.Tensor('float32', c.textPrev, [1, textDim]),
       text_cur: new ort.Tensor('float32', c.textCur, [1, textDim]),
       length: new ort.Tensor('int64', BigInt64Array.of(BigInt(F)), [1]),
-      music: new ort.Tensor('float32', new Float32Array(F * nMusic), [1, F, nMusic]),
-      music_mask: new ort.Tensor('float32', new Float32Array(F), [1, F]),
+      music: new ort.Tensor('float32', c.music ?? new Float32Array(F * nMusic), [1, F, nMusic]),
+      music_mask: new ort.Tensor('float32', c.musicMask ?? new Float32Array(F), [1, F]),
     });
     return [float32Output(out, 'x0_uncond'), float32Output(out, 'x0_cond')];
   }

@@ -1,6 +1,7 @@
 // The browser generation API: what the studio UI sees of generation. A `Generator` is a main-thread facade
 // over a worker (browser backend: onnxruntime-web, the sampler in TypeScript) or over POST /api/generate
 // (server backend); both return the same clip. The UI never touches onnxruntime (CONVENTIONS.md).
+import type { SpecMusic } from '../core/music';
 import type { VocabularyInfo } from '../vocab/feedback';
 import type { Understanding } from '../vocab/vocabulary';
 
@@ -23,6 +24,8 @@ export interface TimelineSpec {
   model: string;
   blocks: BlockSpec[];
   modes: SeamMode[];
+  /** The track to dance to (core/music.ts: its analysis, not its audio); absent: no music. */
+  music?: SpecMusic;
 }
 
 /** One block's frames in the clip: [start, end), 0-based frame indices of the whole clip. */
