@@ -86,6 +86,23 @@ def ort_session(path: Path, threads: int = 1) -> Any:
     return ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
 
 
+def music_of(cond: Conditioning, b: int, frames: int, n_music: int) -> np.ndarray:
+    """Item b's music slot over its first `frames` frames (float32); zeros when the conditioning has none."""
+    out = np.zeros((frames, n_music), np.float32)
+    if cond.music.size:
+        m = cond.music[b, :frames]
+        out[: len(m)] = m
+    return out
+
+
+def music_mask_of(cond: Conditioning, b: int, frames: int) -> np.ndarray:
+    out = np.zeros(frames, np.float32)
+    if cond.music_mask.size:
+        m = cond.music_mask[b, :frames]
+        out[: len(m)] = m
+    return out
+
+
 class OrtDenoiser:
     """BatchDenoiser over the exported step: item by item, the items split between `threads` sessions."""
 
@@ -109,8 +126,8 @@ class OrtDenoiser:
                 "text_prev": cond.text_prev[b : b + 1].astype(np.float32),
                 "text_cur": cond.text_cur[b : b + 1].astype(np.float32),
                 "length": np.array([n], dtype=np.int64),
-                "music": np.zeros((1, n, self.model.n_music), np.float32),
-                "music_mask": np.zeros((1, n), np.float32),
+                "music": music_of(cond, b, n, self.model.n_music)[None],
+                "music_mask": music_mask_of(cond, b, n)[None],
             }
             u, c = s.run(["x0_uncond", "x0_cond"], feeds)
             out.append((b, u[0], c[0]))
@@ -173,8 +190,8 @@ class TorchDenoiser:
                     two(cond.text_prev),
                     torch.cat([torch.zeros_like(text), text], dim=0),
                     torch.from_numpy(np.concatenate([cond.length[sl], cond.length[sl]]).astype(np.int64)),
-                    torch.zeros(2 * b, f, self.net.cfg.n_music),
-                    torch.zeros(2 * b, f),
+                    two(np.stack([music_of(cond, i, f, self.net.cfg.n_music) for i in range(len(x))])),
+                    two(np.stack([music_mask_of(cond, i, f) for i in range(len(x))])),
                 ).numpy()
                 outs_u.append(x0[:b])
                 outs_c.append(x0[b:])
@@ -190,7 +207,13 @@ def _probe(model: ExportedModel, seed: int = 0) -> tuple[np.ndarray, int, Condit
     text /= np.linalg.norm(text, axis=1, keepdims=True)
     prev_mask = np.zeros((2, p))
     prev_mask[1] = 1.0
-    cond = Conditioning(g.normal(size=(2, p, d)), prev_mask, text[::-1].copy() * prev_mask[:, :1], text, lengths)
+    # item 0 carries music on its first 64 frames, item 1 none: both backends must read the slot alike
+    music = np.zeros((2, f, model.n_music))
+    music_mask = np.zeros((2, f))
+    music[0, :64], music_mask[0, :64] = g.uniform(-1, 1, size=(64, model.n_music)), 1.0
+    cond = Conditioning(
+        g.normal(size=(2, p, d)), prev_mask, text[::-1].copy() * prev_mask[:, :1], text, lengths, music, music_mask
+    )
     return g.normal(size=(2, f, d)), 500, cond
 
 
