@@ -46,7 +46,8 @@ import { useKeyboardShortcuts } from './useKeyboardShortcuts';
 import { usePlayingBlock } from './usePlayingBlock';
 import { ViewerCanvas } from './ViewerCanvas';
 import type { VocabularyInfo } from '../vocab/feedback';
-import { blockFeedback, usePromptFeedback } from './PromptFeedback';
+import { blockFeedback } from './PromptFeedback';
+import { usePromptFeedback } from './usePromptFeedback';
 import { Suggestions } from './Suggestions';
 import { VocabularyPanel } from './VocabularyPanel';
 
