@@ -1,7 +1,8 @@
 """F1: schemathesis against /openapi.json of a real uvicorn on 127.0.0.1 (tiny model, rate limits raised):
-every operation, >= 300 examples each where the inputs allow, sequential; 0 failures (5xx, 503 included,
-responses that break their schema, undocumented statuses). positive_data_acceptance is off: a valid-looking
-spec for another model is rightly a 409, and JSON Schema cannot say "the model this server loaded"."""
+every operation, >= 300 examples each where the inputs allow (counted from its event stream), sequential;
+0 failures (5xx, 503 included, responses that break their schema, undocumented statuses).
+positive_data_acceptance is off: a valid-looking spec for another model is rightly a 409, and JSON Schema
+cannot say "the model this server loaded"."""
 
 from __future__ import annotations
 
@@ -27,9 +28,12 @@ def test_F1_schemathesis_finds_no_failure_on_any_operation(studio, tmp_path, mod
     server.start()
     st = shutil.which("st", path=str(Path(sys.executable).parent))
     assert st, "schemathesis is not installed (pip install -e .[test])"
-    report = tmp_path / "report.json"
+    report, events = tmp_path / "report.json", tmp_path / "events.ndjson"
     try:
         assert server.env["AMD_HOST"] == LOOPBACK
+        status, _, body = server.request("GET", "/openapi.json")
+        assert status == 200
+        document = json.loads(body)
         out = subprocess.run(
             [
                 st,
@@ -48,9 +52,11 @@ def test_F1_schemathesis_finds_no_failure_on_any_operation(studio, tmp_path, mod
                 "--phases",
                 "examples,coverage,fuzzing",
                 "--report",
-                "json",
+                "json,ndjson",
                 "--report-json-path",
                 str(report),
+                "--report-ndjson-path",
+                str(events),
                 "--request-timeout",
                 "30",
                 "--suppress-health-check",
@@ -65,5 +71,26 @@ def test_F1_schemathesis_finds_no_failure_on_any_operation(studio, tmp_path, mod
         server.terminate()
     print(out.stdout[-3000:])
     assert out.returncode == 0, out.stdout[-6000:] + out.stderr[-2000:]
-    if report.is_file():
-        print(json.dumps(json.loads(report.read_text()).get("summary", {}))[:2000])
+    counts = cases_per_operation(events)
+    print("F1 cases per operation:", ", ".join(f"{op} {n}" for op, n in sorted(counts.items())))
+    for path, item in document["paths"].items():
+        for method, operation in item.items():
+            if method not in ("get", "post", "put", "patch", "delete", "head", "options"):
+                continue
+            op = f"{method.upper()} {path}"
+            # an operation without parameters or body has one input; every other gets the full budget
+            takes_input = bool(operation.get("parameters") or operation.get("requestBody"))
+            assert counts.get(op, 0) >= (EXAMPLES if takes_input else 1), (op, counts.get(op, 0))
+
+
+def cases_per_operation(events: Path) -> dict[str, int]:
+    """Test cases schemathesis sent per operation, all phases together, from its NDJSON event stream."""
+    counts: dict[str, int] = {}
+    for line in events.read_text().splitlines():
+        event = json.loads(line)
+        if "ScenarioFinished" in event:
+            recorder = event["ScenarioFinished"]["recorder"]
+            counts[recorder["label"]] = counts.get(recorder["label"], 0) + len(
+                recorder.get("cases", {})
+            )  # an empty map is left out
+    return counts
