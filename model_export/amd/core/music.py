@@ -272,6 +272,11 @@ def _conversion_cases(rules: Mapping[str, Any]) -> list[dict]:
             {"title": "dance\ttrack \ud800.wav"},
         ),
         (
+            f"real-style 174 BPM, {most // fps} s (the share link's measurement)",
+            analysis_of_track(real_style_track(174.0, most, seed=5)),
+            {"title": "a track of typical name length.mp3"},
+        ),
+        (
             "unsorted, negative, duplicate and half-millisecond times; negative and tiny onset values",
             {"tempo_bpm": 97.5, "beats_s": [1.0005, 0.2, -0.01, 0.2, 0.0004, 2.12345, 1.0015],
              "downbeats_s": [2.12345, 0.2], "onset": {"fps": fps, "values": [0.0, -0.5, 2.0, 1.0, 0.01, 0.005]}},

@@ -11,6 +11,7 @@ import {
   type MusicAnalysisLike,
   type SpecMusic,
 } from './music';
+import { encodeSpec, decodeSpec } from '../share/codec';
 import { validateSpec } from './validator';
 
 // Written by the Python reference (amd.core.music, `amd vectors`); read here, never edited.
@@ -125,5 +126,74 @@ describe('musicSignal and musicWindow against testdata/music.json', () => {
     expect(sameSignal(a, b)).toBe(true);
     expect(sameSignal(a, null)).toBe(false);
     expect(sameSignal(a, musicSignal(vectors.signal[1].music))).toBe(false);
+  });
+});
+
+// Sixteen different prompts of a dance timeline, as a user would write them (the share link's typical case).
+const PROMPTS = [
+  'a person dances salsa',
+  'then spins twice to the left',
+  'a dancer steps side to side with the arms up',
+  'someone does the moonwalk backwards',
+  'a person claps above the head on the beat',
+  'then jumps and lands with bent knees',
+  'a dancer sways the hips slowly',
+  'kicks the right leg forward, then the left',
+  'a person does a slow pirouette',
+  'then waves both arms like a wave',
+  'hip hop bounce with shoulder rolls',
+  'a dancer crouches and rises again',
+  'someone turns around in small steps',
+  'a person shuffles forward and back',
+  'then strikes a pose with one arm raised',
+  'a dancer bows to the audience',
+];
+
+describe('share link of a 16-block dance with a 120 s real-style track (Q from limits.json)', () => {
+  const long = vectors.conversion.filter(
+    (c) => c.music !== undefined && c.music.onset.length === LIMITS.music.onset_max_frames,
+  );
+
+  it('has 120 s real-style tracks in the vectors', () => {
+    expect(long.length).toBeGreaterThanOrEqual(2);
+  });
+
+  it.each(long.map((c) => [c.name, c] as const))('fits the fragment limit: %s', async (_name, c) => {
+    const music = c.music as SpecMusic;
+    const total = LIMITS.total_motion_s.max;
+    const duration = Math.floor((total / LIMITS.blocks.max) * 5) / 5; // the longest block of a full timeline
+    const spec = {
+      version: 1 as const,
+      model: '4bccc635438e',
+      blocks: PROMPTS.slice(0, LIMITS.blocks.max).map((prompt, i) => ({
+        prompt,
+        duration_s: duration,
+        seed: 1000 + i,
+      })),
+      modes: Array.from({ length: LIMITS.blocks.max - 1 }, () => 'AMD'),
+      music,
+    };
+    expect(validateSpec(spec, LIMITS)).toEqual([]);
+    const encoded = await encodeSpec(spec);
+    expect(encoded.ok).toBe(true);
+    if (!encoded.ok) return;
+    const longest = {
+      ...spec,
+      blocks: spec.blocks.map((b, i) => ({
+        ...b,
+        prompt: `${b.prompt} ${PROMPTS[(i + 5) % 16]} ${PROMPTS[(i + 9) % 16]}`.slice(
+          0,
+          LIMITS.prompt.max_code_points,
+        ),
+      })),
+    };
+    const worst = await encodeSpec(longest);
+    const worstSize = worst.ok ? `${worst.fragment.length} bytes` : 'does not fit';
+    console.log(
+      `${c.name}: ${music.beats.length} beats, share fragment ${encoded.fragment.length} bytes of ` +
+        `${LIMITS.share_fragment_bytes.encoded} (Q = ${LIMITS.music.onset_levels}); with ~200-character prompts ${worstSize}`,
+    );
+    const decoded = await decodeSpec(encoded.fragment);
+    expect(decoded.ok && decoded.spec).toEqual(spec); // the link carries the track's analysis whole
   });
 });
