@@ -5,6 +5,10 @@ import { defineConfig } from '@playwright/test';
 
 const PORT = 8123;
 const BASE_URL = `http://127.0.0.1:${PORT}/`;
+// The dance journey's own server: the committed shipped model, whose music slot is trained (the tiny
+// model's is random, so no beat figure of it would mean anything).
+const DANCE_PORT = 8124;
+const DANCE_URL = `http://127.0.0.1:${DANCE_PORT}/`;
 const root = fileURLToPath(new URL('..', import.meta.url));
 
 if (!existsSync(`${root}web/dist/index.html`)) {
@@ -21,6 +25,12 @@ function modelDir(): string | undefined {
   return `${root}.cache/tiny-model/${version}`;
 }
 const model = modelDir();
+
+/** models/<models/current.json's version>: the model the studio ships. */
+function shippedModelDir(): string {
+  const { version } = JSON.parse(readFileSync(`${root}models/current.json`, 'utf8')) as { version: string };
+  return `${root}models/${version}`;
+}
 
 // The studio is served as in production: `amd serve` (FastAPI, web/dist behind COOP/COEP and the CSP).
 const server = {
@@ -53,14 +63,30 @@ export default defineConfig({
       args: ['--no-sandbox', '--disable-gpu', '--disable-dev-shm-usage'],
     },
   },
-  webServer: {
-    ...server,
-    url: BASE_URL,
-    reuseExistingServer: false,
-    // The server loads the model (ONNX sessions, the text encoder) before it answers: on a busy 2-core
-    // machine that alone has taken over a minute.
-    timeout: 180_000,
-    stdout: 'pipe',
-    stderr: 'pipe',
-  },
+  projects: [
+    { name: 'studio', testIgnore: /dance\.spec\.ts$/ },
+    { name: 'dance', testMatch: /dance\.spec\.ts$/, use: { baseURL: DANCE_URL } },
+  ],
+  webServer: [
+    {
+      ...server,
+      url: BASE_URL,
+      reuseExistingServer: false,
+      // The server loads the model (ONNX sessions, the text encoder) before it answers: on a busy 2-core
+      // machine that alone has taken over a minute.
+      timeout: 180_000,
+      stdout: 'pipe',
+      stderr: 'pipe',
+    },
+    {
+      name: 'amd serve (shipped model)',
+      command: `cd .. && .venv/bin/amd serve --port ${DANCE_PORT}`,
+      env: { ...(process.env as Record<string, string>), AMD_MODEL_DIR: shippedModelDir() },
+      url: DANCE_URL,
+      reuseExistingServer: false,
+      timeout: 180_000,
+      stdout: 'pipe',
+      stderr: 'pipe',
+    },
+  ],
 });

@@ -28,16 +28,35 @@ function nest(
   return out;
 }
 
-/** The "Export JSON" document: the spec, the joints (frames × 22 × 3, metres) and the features (frames × 263). */
+/** The beat times of a spec's track, in seconds and in clip frames; null without music. */
+function beatTimes(spec: TimelineSpec, fps: number): Record<string, unknown> | null {
+  const music = spec.music;
+  if (music === undefined) return null;
+  const frame = (t: number): number => Math.round(t * fps);
+  return {
+    tempo_bpm: music.tempo_bpm,
+    beats_s: music.beats,
+    downbeats_s: music.downbeats,
+    beat_frames: music.beats.map(frame),
+    downbeat_frames: music.downbeats.map(frame),
+  };
+}
+
+/**
+ * The "Export JSON" document: the spec, the joints (frames × 22 × 3, metres) and the features (frames ×
+ * 263); for a dance to music, also the track's beat times (`beats`; the spec's music holds them too).
+ */
 export function clipToJson(clip: Clip, spec: TimelineSpec): string {
   const nJoints = clip.joints.length / (clip.frames * JOINT_VALUES);
   const nFeatures = clip.frames > 0 ? clip.features.length / clip.frames : 0;
   const same = (v: number): number => v;
+  const beats = beatTimes(spec, clip.fps);
   return JSON.stringify({
     spec,
     fps: clip.fps,
     frames: clip.frames,
     segments: clip.segments,
+    ...(beats !== null ? { beats } : {}),
     joints: nest(clip.joints, clip.frames, nJoints, JOINT_VALUES, same),
     features: nest(clip.features, clip.frames, 1, nFeatures, same).map((f) => f[0]),
   });

@@ -22,6 +22,7 @@ type Listener = () => void;
 
 export class Playhead {
   private time = 0; // seconds into the take, [0, nFrames / fps)
+  private clock: (() => number | null) | null = null;
   private state: PlayheadState;
   private readonly listeners = new Set<Listener>();
 
@@ -31,6 +32,19 @@ export class Playhead {
 
   get frame(): number {
     return this.state.frame;
+  }
+  /** Seconds into the take, finer than the frame (music/audioSync.ts keeps the audio there). */
+  get seconds(): number {
+    return this.time;
+  }
+
+  /**
+   * An outside clock that playing follows instead of the wall clock while it answers a time (the
+   * music's audio: its clock is the sound card's, and the viewer's frames may come late); null, or a
+   * clock that answers null, leaves the wall clock in charge.
+   */
+  followClock(clock: (() => number | null) | null): void {
+    this.clock = clock;
   }
   get nFrames(): number {
     return this.state.nFrames;
@@ -123,7 +137,7 @@ export class Playhead {
     const { nFrames, fps, playing, speed, loop } = this.state;
     if (!playing || nFrames < 2 || !(seconds > 0)) return;
     const duration = nFrames / fps;
-    const t = this.time + seconds * speed;
+    const t = this.clock?.() ?? this.time + seconds * speed;
     if (t >= duration && !loop) {
       this.time = (nFrames - 1) / fps;
       this.set({ ...this.state, frame: nFrames - 1, playing: false });

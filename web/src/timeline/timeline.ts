@@ -7,6 +7,7 @@
 // "after the second block" keeps it there).
 
 import { LIMITS, stepsPerSecond, type Limits } from '../core/limits';
+import type { SpecMusic } from '../core/music';
 import { SPEC_VERSION } from '../core/validator';
 
 /** What the duration network said for one prompt: its argmax and its distribution over the grid. */
@@ -41,6 +42,8 @@ export interface Spec {
   model: string;
   blocks: { prompt: string; duration_s: number; seed: number }[];
   modes: string[];
+  /** The track the timeline dances to (its analysis, not its audio); absent: no music. */
+  music?: SpecMusic;
 }
 
 export const EMPTY_TIMELINE: Timeline = { blocks: [], modes: [] };
@@ -240,7 +243,9 @@ function sameBlock(a: Spec['blocks'][number], b: Spec['blocks'][number]): boolea
  * blocks into one generation, so the start moves back over J seams. `prev` null: everything.
  */
 export function firstChangedBlock(prev: Spec | null, next: Spec): number | null {
+  // Another track (or none) feeds every block's music slot: everything is generated again.
   if (prev === null || prev.model !== next.model) return 0;
+  if (JSON.stringify(prev.music ?? null) !== JSON.stringify(next.music ?? null)) return 0;
   let first: number | null = null;
   const n = Math.max(prev.blocks.length, next.blocks.length);
   for (let k = 0; k < n; k++) {

@@ -33,9 +33,15 @@ import {
   type Spec,
 } from '../timeline/timeline';
 import { installTestHook } from '../testHook';
+import { analyzeTrack } from '../music/analyzeTrack';
+import { barLines, cutOnBars, danceStyles, danceTimeline } from '../music/danceBlocks';
+import { installMusicTestHook } from '../music/testHook';
+import { decodeForPlayback, type BufferPlayer } from '../music/trackPlayer';
+import { hasBeat, trackFromAnalysis, trackFromSpecMusic, withTempo, type Track } from '../music/track';
 import type { Viewer } from '../viewer/Viewer';
 import { GenerationBar } from './GenerationBar';
 import { download } from './download';
+import { MusicTrack } from './MusicTrack';
 import { PlaybackControls } from './PlaybackControls';
 import { ShareExportBar, type ImportState, type ShareState } from './ShareExportBar';
 import { TakePicker } from './TakePicker';
@@ -89,6 +95,14 @@ function errorText(e: unknown): string {
 
 const NO_SHARE: ShareState = { link: null, shortLink: null, message: null, busy: false };
 
+/** The spec with the track's `music` when there is one (a spec without it is exactly today's). */
+function withMusic(spec: Spec, track: Track | null): Spec {
+  return track?.music ? { ...spec, music: track.music } : spec;
+}
+
+const RE_ATTACH =
+  'This link carries the beats of its track, not the audio: Upload music with the same track to hear it.';
+
 /** The loaded studio: the view and its transport, the timeline, generation, share and export. */
 export function Studio({ data, store, session, startMessage }: Props) {
   const { skeleton, takes } = data;
@@ -103,6 +117,9 @@ export function Studio({ data, store, session, startMessage }: Props) {
   const [share, setShare] = useState<ShareState>(NO_SHARE);
   const [imported, setImported] = useState<ImportedBvh | null>(null);
   const [importState, setImportState] = useState<ImportState>({ summary: null, error: null });
+  const [track, setTrack] = useState<Track | null>(null);
+  const [musicMessage, setMusicMessage] = useState<string | null>(null);
+  const [musicBusy, setMusicBusy] = useState(false);
   // The listeners below read these when a clip or a link arrives, after the render that set them.
   const sourceRef = useRef(source);
   useEffect(() => {
@@ -116,7 +133,10 @@ export function Studio({ data, store, session, startMessage }: Props) {
   // The joints GMD's foot-skating ratio watches.
   const feet = useMemo(() => ['l_foot', 'r_foot'].map((n) => skeleton.names.indexOf(n)), [skeleton]);
   const reference = useMemo(() => readReference(info?.manifest ?? null), [info]);
-  const spec = useMemo(() => (version === null ? null : toSpec(timeline, version)), [timeline, version]);
+  const spec = useMemo(
+    () => (version === null ? null : withMusic(toSpec(timeline, version), track)),
+    [timeline, version, track],
+  );
   const stale = run.clip !== null && spec !== null && firstChangedBlock(run.clip.spec, spec) !== null;
 
   useDurationSuggestions(timeline, store, session, info !== null);
@@ -143,6 +163,14 @@ export function Studio({ data, store, session, startMessage }: Props) {
   useEffect(
     () => (viewer === null ? undefined : installTestHook(viewer, store, session, skeleton)),
     [viewer, store, session, skeleton],
+  );
+  const player = useRef<BufferPlayer | null>(null);
+  const onPlayer = useCallback((p: BufferPlayer | null) => {
+    player.current = p;
+  }, []);
+  useEffect(
+    () => (viewer === null ? undefined : installMusicTestHook(viewer, () => player.current)),
+    [viewer],
   );
 
   // Streamed segments and finished clips go straight to the viewer.
@@ -216,6 +244,12 @@ export function Studio({ data, store, session, startMessage }: Props) {
   useEffect(() => {
     if (linkRead.current) return;
     linkRead.current = true;
+    // A linked spec's track: its beats and bars are shown; its audio must be uploaded again.
+    const openMusic = (linked: Spec): void => {
+      const music = linked.music;
+      setTrack(music ? trackFromSpecMusic(music) : null);
+      setMusicMessage(music ? RE_ATTACH : null);
+    };
     const fragment = window.location.hash.slice(1);
     const clipId = clipIdFromPath(window.location.pathname);
     if (fragment === '' && clipId === null) return;
@@ -228,6 +262,7 @@ export function Studio({ data, store, session, startMessage }: Props) {
           return;
         }
         store.replace(fromSpec(decoded.spec));
+        openMusic(decoded.spec);
         // Generated once the model is ready, if it is the model the link was made with.
         void session.load().then((model) => {
           if (model === null) return;
@@ -249,6 +284,7 @@ export function Studio({ data, store, session, startMessage }: Props) {
           return;
         }
         store.replace(fromSpec(stored.spec));
+        openMusic(stored.spec);
         setSource({ kind: 'generated' });
         sourceRef.current = { kind: 'generated' };
         setStrip({ segments: stored.clip.segments, frames: stored.clip.frames });
@@ -338,6 +374,57 @@ export function Studio({ data, store, session, startMessage }: Props) {
           : '';
       setImportState({ summary: importState.summary, error: `${file.name}: ${errorText(e)}${detail}` });
     }
+  };
+
+  // Upload music: a refusal is said next to the button and changes nothing (the track, the timeline).
+  const onUpload = async (file: File): Promise<void> => {
+    setMusicBusy(true);
+    setMusicMessage(null);
+    const result = await analyzeTrack(file);
+    setMusicBusy(false);
+    if (!result.ok) {
+      setMusicMessage(`${file.name}: ${result.message}`);
+      return;
+    }
+    const audio = await decodeForPlayback(await file.arrayBuffer());
+    const next = trackFromAnalysis(result.analysis, audio);
+    setTrack(next);
+    if (!hasBeat(result.analysis)) {
+      setMusicMessage(
+        `${file.name}: no beat was found in this track. Give its tempo to dance on an even beat.`,
+      );
+    } else if (next.music === null) {
+      setMusicMessage(
+        `${file.name}: its beats cannot be used (tempo outside the allowed range); give its tempo.`,
+      );
+    }
+  };
+  const onTempo = (bpm: number): void => {
+    if (track === null) return;
+    const next = withTempo(track, bpm);
+    if (typeof next === 'string') {
+      setMusicMessage(next);
+      return;
+    }
+    setTrack(next);
+    setMusicMessage(null);
+  };
+  // One undo step: the whole timeline replaced by dance blocks on the bar lines.
+  const onDance = (styles: readonly string[]): void => {
+    if (track?.music == null) return;
+    const a = track.analysis;
+    const cut = cutOnBars(barLines(a.beatsS, a.downbeatsS), a.durationS);
+    if (cut.durations.length === 0) {
+      setMusicMessage(
+        `The track has no whole bars that make a block of ${LIMITS.duration_s.min} to ${LIMITS.duration_s.max} s.`,
+      );
+      return;
+    }
+    store.apply(() => danceTimeline(cut, styles, Math.random));
+  };
+  const onRemoveMusic = (): void => {
+    setTrack(null);
+    setMusicMessage(null);
   };
 
   const onBackend = (b: GenBackend): void => session.setBackend(b);
@@ -431,6 +518,20 @@ export function Studio({ data, store, session, startMessage }: Props) {
           readouts={stale ? null : readouts}
           reference={reference}
           actions={actions}
+        />
+        <MusicTrack
+          track={track}
+          busy={musicBusy}
+          message={musicMessage}
+          blocks={timeline.blocks.map((b) => b.durationS)}
+          playhead={viewer?.playhead ?? null}
+          active={source.kind === 'generated'}
+          styles={danceStyles(info?.manifest ?? null)}
+          onUpload={(f) => void onUpload(f)}
+          onTempo={onTempo}
+          onDance={onDance}
+          onRemove={onRemoveMusic}
+          onPlayer={onPlayer}
         />
         <ShareExportBar
           canShare={spec !== null && problems.ok}
