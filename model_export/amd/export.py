@@ -296,8 +296,12 @@ def guided_step_module(denoiser: Any) -> Any:
             b = x_t.shape[0]  # traced as a Shape op: the batch axis stays dynamic in the graph
             two = [torch.cat([v, v], dim=0) for v in (x_t, t, prev_motion, prev_mask, text_prev)]
             text = torch.cat([torch.zeros_like(text_cur), text_cur], dim=0)
-            rest = [torch.cat([v, v], dim=0) for v in (length, music, music_mask)]
-            x0 = self.net(two[0], two[1], two[2], two[3], two[4], text, rest[0], rest[1], rest[2])
+            # Guidance over both conditions of the current segment: the unconditional half has neither its
+            # text nor its music (mask 0), so w amplifies the beat as it amplifies the prompt. Without music
+            # the mask is 0 in both halves: text-only generation is what it was.
+            m_mask = torch.cat([torch.zeros_like(music_mask), music_mask], dim=0)
+            rest = [torch.cat([v, v], dim=0) for v in (length, music)]
+            x0 = self.net(two[0], two[1], two[2], two[3], two[4], text, rest[0], rest[1], m_mask)
             return x0[:b], x0[b:]
 
     return GuidedStep(denoiser).eval()

@@ -53,10 +53,13 @@ def test_periodic_motion_has_beats_at_its_period_and_a_linear_phase() -> None:
     np.testing.assert_allclose(step, 1.0 / period, atol=1e-9)  # linear everywhere, extrapolated ends included
     np.testing.assert_allclose(s.channels[s.beats.astype(int), 1], 1.0, atol=1e-12)  # phase 0 on every beat
     assert np.all(s.channels[s.beats.astype(int), 2] == 1.0)  # the pulse peaks on the beats
-    # The accent follows the motion energy: low at the speed minima (the beats), high between them.
+    # The accent peaks on the beats as a track's onsets do (rule 5: the beats' click energy, not the speed,
+    # which has its minima there), and is the smoothed click track of those beats.
     accent = s.channels[:, 3]
     inner = s.beats[1:-1].astype(int)
-    assert accent[inner].max() < accent[inner + 8].min()
+    assert accent[inner].min() > accent[inner + 8].max()
+    want = beats.gaussian_smooth(beats.click_energy(s.beats, len(joints)), beats.ENVELOPE_SIGMA_FRAMES)
+    np.testing.assert_allclose(accent, want / want.max(), atol=1e-12)
 
 
 def test_phase_between_irregular_beats_runs_zero_to_one_and_extrapolates() -> None:

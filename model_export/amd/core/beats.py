@@ -38,8 +38,12 @@ THE CONTRACT
 5. Sources.
    - Motion (`motion_beat_signal(joints)`, joints (T, J, 3) metres at 20 fps, F = T): beats = the kinematic
      beats of `amd.eval.metrics.kinematic_beats` (Bailando's `calc_db`: strict local minima of the mean joint
-     speed smoothed with σ = 5). Energy = the mean joint speed v_t = mean_j |p_{t+1} - p_t| (m/frame, T - 1
-     values) with the last value repeated for frame T - 1, smoothed as in 3.
+     speed smoothed with σ = 5). Energy = the click energy of those beats (`click_energy`: 1 on each beat's
+     frame, else 0), smoothed as in 3 — the envelope of a perfect onset detector on a track whose beats are
+     the dancer's. Not the dancer's speed: music onsets fall on the beats, where a dancer's speed has its
+     minima (that is what a kinematic beat is), so a speed envelope peaks between beats and would teach the
+     accent channel the opposite phase of every track's (measured: the first fine-tune, trained on speed,
+     scored the same BAS on click tracks with the slot as without it).
    - Music (`music_beat_signal(beat_times, onset_strength, n_frames, downbeats)`, the backend's
      /api/music/analyze output: beat and downbeat times in seconds, onset strength sampled at 20 fps): beats
      = beat_times * FPS, with the downbeats (times in seconds) merged in before rule 2, so a downbeat the beat
@@ -186,12 +190,12 @@ def motion_energy(joints: ArrayLike) -> NDArray[np.float64]:
 
 
 def motion_beat_signal(joints: ArrayLike) -> BeatSignal:
-    """Rule 5 (motion): the beat signal of a dance take from its kinematic beats and motion energy."""
+    """Rule 5 (motion): the beat signal of a dance take from its kinematic beats (and their click energy)."""
     from amd.eval.metrics import kinematic_beats  # Bailando's calc_db; eval imports core, not the reverse
 
-    energy = motion_energy(joints)
-    beats = kinematic_beats(joints) if len(energy) >= 2 else np.zeros(0)
-    return beat_channels(beats, gaussian_smooth(energy, ENVELOPE_SIGMA_FRAMES), len(energy))
+    n = len(np.asarray(joints))
+    beats = kinematic_beats(joints) if n >= 2 else np.zeros(0)
+    return beat_channels(beats, gaussian_smooth(click_energy(beats, n), ENVELOPE_SIGMA_FRAMES), n)
 
 
 def music_beat_signal(

@@ -8,9 +8,9 @@ jitter, amd.core.beats.random_beat_frames, the same accent envelope). Every cond
 *music's* beats with Bailando's Beat Align Score (σ = 3 frames at 20 fps, amd.eval.metrics.beat_align_score).
 
 Items:
-- heldout: the test split's dance windows, each "music" = the window's own kinematic beats and motion energy
-  (the real dancer's beat: kinematic beats of its joints, energy = mean joint speed, given to the analysis as
-  its onset strength), prompt = one of the take's captions, length = the window's.
+- heldout: the test split's dance windows, each "music" = the window's own kinematic beats as a perfect beat
+  tracker would report a track with those beats (onset strength = their click energy, as training builds the
+  motion signal: amd.core.beats rule 5), prompt = one of the take's captions, length = the window's.
 - click / real_style: synthetic analyses (amd.core.beats.click_track, real_style_track) at DANCE_TEMPOS, each
   with one prompt per dance style of the training split ("a person dances salsa", ...), SYNTH_FRAMES long.
 Repeats draw their own seeds (and captions); BAS is pooled over the clips of every repeat: mean and 95 %
@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core.beats import click_track, motion_energy, random_beat_frames, real_style_track
+from ..core.beats import click_energy, click_track, random_beat_frames, real_style_track
 from ..core.music import analysis_of_track, music_limits, spec_music_from_analysis
 from ..core.skeleton import FPS
 from . import metrics
@@ -52,8 +52,8 @@ class DanceItem:
 
 
 def analysis_of_motion(joints: np.ndarray) -> tuple[dict[str, Any], np.ndarray]:
-    """A real dance window as if it were a track (the JSON /api/music/analyze returns): its kinematic beats,
-    and its motion energy (mean joint speed) as the onset strength."""
+    """A real dance window as if it were a track (the JSON /api/music/analyze returns): its kinematic beats, and
+    their click energy as the onset strength (what training feeds, amd.core.beats.motion_beat_signal)."""
     beats = metrics.kinematic_beats(joints).astype(np.float64)
     tempo = 60.0 * FPS / float(np.median(np.diff(beats))) if len(beats) >= 2 else 0.0
     analysis = {
@@ -61,7 +61,7 @@ def analysis_of_motion(joints: np.ndarray) -> tuple[dict[str, Any], np.ndarray]:
         "tempo_bpm": tempo,
         "beats_s": (beats / FPS).tolist(),
         "downbeats_s": [],
-        "onset": {"fps": FPS, "values": motion_energy(joints).tolist()},
+        "onset": {"fps": FPS, "values": click_energy(beats, len(joints)).tolist()},
     }
     return analysis, beats
 

@@ -182,6 +182,7 @@ class TorchDenoiser:
 
                 f = x.shape[1]
                 text = torch.from_numpy(np.asarray(cond.text_cur[sl], dtype=np.float32))
+                mask = torch.from_numpy(np.stack([music_mask_of(cond, i, f) for i in range(len(x))])[sl])
                 x0 = self.net(
                     two(x),
                     torch.full((2 * b,), int(t), dtype=torch.int64),
@@ -191,7 +192,7 @@ class TorchDenoiser:
                     torch.cat([torch.zeros_like(text), text], dim=0),
                     torch.from_numpy(np.concatenate([cond.length[sl], cond.length[sl]]).astype(np.int64)),
                     two(np.stack([music_of(cond, i, f, self.net.cfg.n_music) for i in range(len(x))])),
-                    two(np.stack([music_mask_of(cond, i, f) for i in range(len(x))])),
+                    torch.cat([torch.zeros_like(mask), mask], dim=0),  # the uncond half has no music (export)
                 ).numpy()
                 outs_u.append(x0[:b])
                 outs_c.append(x0[b:])
