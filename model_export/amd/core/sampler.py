@@ -147,6 +147,7 @@ def sample(
     `model(x, t)` returns (x0_uncond, x0_cond) for the guided batch of two; the caller closes over the
     conditioning. `on_step(i, t, x0_pred, x)` is called after each step (progress, intermediates, cancel).
     """
+
     # One loop for both: this is sample_batch over a batch of one (its item equals this call bit for bit).
     def batched(x: np.ndarray, t: int) -> tuple[np.ndarray, np.ndarray]:
         x0_uncond, x0_cond = model(x[0], t)
