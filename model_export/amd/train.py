@@ -601,14 +601,18 @@ def _dist_setup() -> tuple[int, int, int]:
     return dist.get_rank(), dist.get_world_size(), int(os.environ.get("LOCAL_RANK", "0"))
 
 
-def _lr(cfg: TrainConfig, step: int, time_frac: float = 0.0) -> float:
+def warmup_cosine(step: int, lr: float, min_lr: float, warmup: int, max_steps: int, time_frac: float = 0.0) -> float:
     """Linear warm-up, then cosine to min_lr. The cosine follows whichever runs out first, the steps or the
     time budget (`time_frac` = elapsed / --max-minutes), so a run on a loaded machine still anneals before it
-    is stopped instead of ending at peak learning rate."""
-    if step < cfg.warmup_steps:
-        return cfg.lr * (step + 1) / cfg.warmup_steps
-    frac = min(1.0, max(time_frac, (step - cfg.warmup_steps) / max(1, cfg.max_steps - cfg.warmup_steps)))
-    return cfg.min_lr + 0.5 * (cfg.lr - cfg.min_lr) * (1 + math.cos(math.pi * frac))
+    is stopped instead of ending at peak learning rate. (The evaluator's trainer uses it too.)"""
+    if step < warmup:
+        return lr * (step + 1) / warmup
+    frac = min(1.0, max(time_frac, (step - warmup) / max(1, max_steps - warmup)))
+    return min_lr + 0.5 * (lr - min_lr) * (1 + math.cos(math.pi * frac))
+
+
+def _lr(cfg: TrainConfig, step: int, time_frac: float = 0.0) -> float:
+    return warmup_cosine(step, cfg.lr, cfg.min_lr, cfg.warmup_steps, cfg.max_steps, time_frac)
 
 
 def _optimizer(model: torch.nn.Module, cfg: TrainConfig, device: torch.device) -> torch.optim.Optimizer:

@@ -270,10 +270,9 @@ def validation_loss(net: EvaluatorNet, data: EvalData, text: np.ndarray, items: 
 
 
 def _lr(cfg: EvaluatorTrainConfig, step: int) -> float:
-    if step < cfg.warmup_steps:
-        return cfg.lr * (step + 1) / cfg.warmup_steps
-    frac = min(1.0, (step - cfg.warmup_steps) / max(1, cfg.max_steps - cfg.warmup_steps))
-    return cfg.min_lr + 0.5 * (cfg.lr - cfg.min_lr) * (1 + math.cos(math.pi * frac))
+    from ..train import warmup_cosine
+
+    return warmup_cosine(step, cfg.lr, cfg.min_lr, cfg.warmup_steps, cfg.max_steps)
 
 
 def train_evaluator(
