@@ -5,7 +5,9 @@ The spec is checked by the server's own validator first (`spec.validate_spec`, t
 and the clip store use), so nothing invalid reaches the model; then the model version (409 `model_mismatch`);
 then the generation, whose own refusals after a valid spec are model-specific: `j_too_long` (a J seam whose
 joined blocks pass the model's max frames) and `invalid_spec` (a block length the model cannot represent).
-The clip is encoded to JSON in the worker, so a 2 400-frame clip never blocks the event loop.
+The clip is encoded to JSON in the worker, so a 2 400-frame clip never blocks the event loop. A spec may carry
+the track to dance to (`music`, amd.core.music): the validator checks it with the rest, and the generation feeds
+its beat signal to every denoiser pass, as the studio does.
 """
 
 from __future__ import annotations
