@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 from support import LOOPBACK, Server
 
+HERE = Path(__file__).resolve().parent  # fuzz_hooks.py: generated specs name the loaded model
 EXAMPLES = int(os.environ.get("AMD_FUZZ_EXAMPLES", "300"))
 RAISED = "analyze=100000000,generate=100000000,clip_write=100000000,clip_read=100000000"
 
@@ -65,12 +66,23 @@ def test_F1_schemathesis_finds_no_failure_on_any_operation(studio, tmp_path, mod
             capture_output=True,
             text=True,
             timeout=1800,
-            env={**os.environ, "NO_COLOR": "1"},
+            env={
+                **os.environ,
+                "NO_COLOR": "1",
+                "SCHEMATHESIS_HOOKS": "fuzz_hooks",
+                "PYTHONPATH": os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")]),
+                "AMD_FUZZ_MODEL_VERSION": model_dir.name,
+            },
         )
     finally:
         server.terminate()
     print(out.stdout[-3000:])
     assert out.returncode == 0, out.stdout[-6000:] + out.stderr[-2000:]
+    # fuzz_hooks at work: valid specs for this model reached the generator and were answered 200
+    rates = json.loads(report.read_text())["valid_rates"]["POST /api/generate"]
+    generated = sum(phase.get("accepted", 0) for phase in rates.values())
+    print(f"F1 POST /api/generate: {generated} cases answered 2xx (generated), by phase {rates}")
+    assert generated > 0
     counts = cases_per_operation(events)
     print("F1 cases per operation:", ", ".join(f"{op} {n}" for op, n in sorted(counts.items())))
     for path, item in document["paths"].items():
