@@ -175,48 +175,11 @@ def test_L3_sigterm_lets_in_flight_generates_and_clip_writes_finish(gen_server, 
         pass
 
 
-def overload(server: Server, body: bytes, rate_per_s: float, max_s: float, max_requests: int) -> dict:
-    """Open-loop arrivals at a fixed rate (each in its own thread), health probed alongside; bounded in time."""
-    results: list[tuple[int, dict, float]] = []
-    lock = threading.Lock()
-    threads: list[threading.Thread] = []
-
-    def one() -> None:
-        t0 = time.perf_counter()
-        try:
-            status, headers, _ = server.request("POST", "/api/generate", body, JSON, timeout_s=60)
-        except (OSError, http.client.HTTPException):
-            status, headers = -1, {}
-        with lock:
-            results.append((status, headers, time.perf_counter() - t0))
-
-    health: list[float] = []
-    start = time.monotonic()
-    n = 0
-    while n < max_requests and time.monotonic() - start < max_s:
-        t = threading.Thread(target=one, daemon=True)
-        t.start()
-        threads.append(t)
-        n += 1
-        if n % 10 == 0:
-            t0 = time.perf_counter()
-            server.request("GET", "/api/health", timeout_s=5)
-            health.append(time.perf_counter() - t0)
-        time.sleep(max(0.0, start + n / rate_per_s - time.monotonic()))
-    for t in threads:
-        t.join(timeout=120)
-    rejected = sorted(took for s, _, took in results if s == 503)
-    return {
-        "results": results,
-        "sent": n,
-        "share_503": len(rejected) / max(1, len(results)),
-        "rejection_p99_s": rejected[int(0.99 * (len(rejected) - 1))] if rejected else None,
-        "health_max_s": max(health) if health else None,
-    }
-
-
 @pytest.mark.slow
-def test_L7_overload_gets_only_200_or_503_with_retry_after_and_health_stays_fast(gen_server, model_dir):
+def test_L7_overload_gets_only_200_or_503_with_retry_after_and_health_stays_fast(gen_server, model_dir, capsys):
+    # amd bench-server's own overload phase: this test is also the check that it counts and prints right
+    from amd.bench_server import open_loop
+
     body = json.dumps(_ours(model_dir, 1, 2.0)).encode()
     # one untimed request first: a cold first generate would halve the measured throughput, and an
     # arrival rate of "3x" that then stays below the real capacity never fills the queue
@@ -225,18 +188,22 @@ def test_L7_overload_gets_only_200_or_503_with_retry_after_and_health_stays_fast
     for _ in range(3):
         assert gen_server.request("POST", "/api/generate", body, JSON, timeout_s=60)[0] == 200
     throughput = _workers() * 3 / (time.perf_counter() - t0)  # P workers at the sequential rate
-    out = overload(gen_server, body, rate_per_s=3 * throughput, max_s=10, max_requests=5000)
+    out = open_loop(gen_server.port, body, rate=3 * throughput, max_s=10, max_requests=5000)
+    printed = capsys.readouterr().out
+    with capsys.disabled():
+        print(f"\nL7: {printed.strip()}")
     statuses = [s for s, _, _ in out["results"]]
-    print(
-        f"\nL7: {out['sent']} sent at {3 * throughput:.1f}/s, 503 share {out['share_503']:.0%}, "
-        f"rejection p99 {(out['rejection_p99_s'] or 0) * 1000:.1f} ms, health max {out['health_max_s'] * 1000:.0f} ms"
-    )
+    assert out["answered"] == out["sent"] == len(statuses)
     assert set(statuses) <= {200, 503}, sorted(set(statuses))
-    assert all(
-        int(h["retry-after"]) >= 1 and h["content-type"] == "application/problem+json"
-        for s, h, _ in out["results"]
-        if s == 503
-    )
+    assert out["other"] == 0 and out["other_statuses"] == []
+    rejected = [h for s, _, h in out["results"] if s == 503]
+    assert all(int(h["retry-after"]) >= 1 and h["content-type"] == "application/problem+json" for h in rejected)
+    assert out["no_retry_after"] == 0
     assert out["share_503"] > 0, "no overload reached"
-    assert out["rejection_p99_s"] < 0.050
-    assert out["health_max_s"] < 0.100
+    assert out["share_503"] == pytest.approx(len(rejected) / len(statuses))
+    assert out["ok"] == statuses.count(200) > 0
+    # the line a person pastes: the 503 share and the rejection p99 as measured
+    assert f"503 share {out['share_503']:.1%}" in printed
+    assert f"rejection p99 {out['rejection_p99_ms']:.1f} ms" in printed and "no Retry-After 0" in printed
+    assert out["rejection_p99_ms"] < 50
+    assert out["health_max_ms"] < 100

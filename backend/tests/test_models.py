@@ -118,13 +118,14 @@ def test_M1_one_flipped_byte_stops_the_start_naming_the_file(model_dir, studio, 
     assert not (tmp_path / "c.sqlite3").exists()  # refused before anything was opened
 
 
-def test_M3_a_nan_initializer_stops_the_start_naming_the_tensor(model_dir, studio, tmp_path):
+@pytest.mark.parametrize("bad_value", [np.nan, np.inf, -np.inf], ids=["nan", "inf", "-inf"])
+def test_M3_a_nan_or_inf_initializer_stops_the_start_naming_the_tensor(model_dir, studio, tmp_path, bad_value):
     bad = tmp_path / "model"
     shutil.copytree(model_dir, bad)
     model = onnx.load(str(bad / "denoiser.onnx"))
     tensor = next(t for t in model.graph.initializer if t.data_type == onnx.TensorProto.FLOAT and np.prod(t.dims) > 1)
     values = numpy_helper.to_array(tensor).copy()
-    values.flat[0] = np.nan
+    values.flat[0] = bad_value
     tensor.CopyFrom(numpy_helper.from_array(values, tensor.name))
     onnx.save(model, str(bad / "denoiser.onnx"))
     manifest = json.loads((bad / "manifest.json").read_text())
@@ -132,7 +133,8 @@ def test_M3_a_nan_initializer_stops_the_start_naming_the_tensor(model_dir, studi
     (bad / "manifest.json").write_text(json.dumps(manifest))
     out, took, port = _start(bad, studio, tmp_path)
     assert out.returncode != 0 and took < 10
-    assert tensor.name in out.stderr and "NaN" in out.stderr, out.stderr[-500:]
+    assert tensor.name in out.stderr and "NaN or Inf" in out.stderr, out.stderr[-500:]
+    assert "Traceback" not in out.stderr
     assert _port_is_free(port)
 
 

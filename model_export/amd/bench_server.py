@@ -4,7 +4,9 @@ Starts `python -m amd_server` on a free loopback port with a temporary clip stor
 page when web/dist is not built), rate limits raised, then runs closed-loop phases (clip writes of 24 s of
 motion and reads with 8 clients; generate and analyze with P clients), each capped in requests and seconds,
 and an open-loop overload of generate at 3x the measured throughput. Prints p50/p99/throughput/errors per
-phase and the overload's 503 share and rejection p99. Nothing but 127.0.0.1 is ever contacted.
+phase and the overload's 503 share and rejection p99; exits 1 on any error (in the overload: a status other
+than 200/503, or a 503 without Retry-After). Nothing but 127.0.0.1 is ever contacted. The L7 test runs the
+overload phase, `open_loop`, itself.
 """
 
 from __future__ import annotations
@@ -44,7 +46,7 @@ def _request(
     try:
         conn.request(method, path, body=body, headers=headers or {})
         r = conn.getresponse()
-        return r.status, dict(r.getheaders()), r.read()
+        return r.status, {k.lower(): v for k, v in r.getheaders()}, r.read()  # names as the server spelt them
     finally:
         conn.close()
 
@@ -96,7 +98,11 @@ def closed_loop(name: str, clients: int, max_requests: int, max_s: float, one: C
 
 
 def open_loop(port: int, body: bytes, rate: float, max_s: float, max_requests: int) -> dict:
-    results: list[tuple[int, float, str]] = []
+    """The overload phase (L7): generate arrivals at a fixed rate, each in its own thread whatever the server
+    answers (open loop), health probed every 10 arrivals; bounded in requests and seconds. Returns the 503
+    share, the rejection p99, the statuses other than 200/503, the 503s without a valid Retry-After, health
+    latency, and every (status, seconds, headers)."""
+    results: list[tuple[int, float, dict[str, str]]] = []
     lock = threading.Lock()
     threads = []
     health: list[float] = []
@@ -105,11 +111,10 @@ def open_loop(port: int, body: bytes, rate: float, max_s: float, max_requests: i
         t0 = time.perf_counter()
         try:
             status, headers, _ = _request(port, "POST", "/api/generate", body, JSON)
-            retry = headers.get("Retry-After", "")
         except (OSError, http.client.HTTPException):
-            status, retry = -1, ""
+            status, headers = -1, {}
         with lock:
-            results.append((status, time.perf_counter() - t0, retry))
+            results.append((status, time.perf_counter() - t0, headers))
 
     start = time.monotonic()
     n = 0
@@ -127,20 +132,27 @@ def open_loop(port: int, body: bytes, rate: float, max_s: float, max_requests: i
         t.join(timeout=120)
     rejected = [took for s, took, _ in results if s == 503]
     other = [s for s, _, _ in results if s not in (200, 503)]
-    no_retry = sum(1 for s, _, r in results if s == 503 and not r.isdigit())
+    retry = [h.get("retry-after", "") for s, _, h in results if s == 503]
+    no_retry = sum(1 for r in retry if not (r.isdigit() and int(r) >= 1))
     out = {
         "sent": n,
+        "answered": len(results),
         "rate_per_s": rate,
         "share_503": len(rejected) / max(1, len(results)),
         "rejection_p99_ms": _pct(rejected, 0.99) * 1000,
         "ok": sum(1 for s, _, _ in results if s == 200),
         "other": len(other),
+        "other_statuses": sorted(set(other)),
+        "no_retry_after": no_retry,
         "health_p99_ms": _pct(health, 0.99) * 1000,
+        "health_max_ms": max(health, default=float("nan")) * 1000,
+        "results": results,
     }
     print(
         f"{'overload':<12} {n:>5} req  open loop {rate:.1f}/s  503 share {out['share_503']:.1%}  rejection p99 "
-        f"{out['rejection_p99_ms']:.1f} ms  200s {out['ok']}  other {out['other']}  no Retry-After {no_retry}  "
-        f"health p99 {out['health_p99_ms']:.1f} ms",
+        f"{out['rejection_p99_ms']:.1f} ms  200s {out['ok']}  other {out['other']}"
+        + (f" {out['other_statuses']}" if other else "")
+        + f"  no Retry-After {no_retry}  health p99 {out['health_p99_ms']:.1f} ms",
         flush=True,
     )
     return out
@@ -162,6 +174,7 @@ def _click_wav(seconds: float = 20.0, sr: int = 22_050, bpm: float = 120.0) -> b
 
 def bench(model_dir: Path | None, phase_s: float) -> int:
     t_all = time.monotonic()
+    errors = -1  # until every phase has run
     workers = len(os.sched_getaffinity(0))
     with tempfile.TemporaryDirectory(prefix="amd-bench-") as tmp:
         static = REPO_ROOT / "web" / "dist"
@@ -220,19 +233,26 @@ def bench(model_dir: Path | None, phase_s: float) -> int:
                 return _request(port, "GET", f"/api/clips/{ids[i % len(ids)]}")[0]
 
             gen_body = json.dumps(spec).encode()
-            closed_loop("clip write", 8, 2000, phase_s, write)
-            closed_loop("clip read", 8, 2000, phase_s, read)
+            phases = [
+                closed_loop("clip write", 8, 2000, phase_s, write),
+                closed_loop("clip read", 8, 2000, phase_s, read),
+            ]
             g = closed_loop(
                 "generate", workers, 2000, phase_s, lambda i: _request(port, "POST", "/api/generate", gen_body, JSON)[0]
             )
-            closed_loop(
-                "analyze",
-                workers,
-                2000,
-                phase_s,
-                lambda i: _request(port, "POST", "/api/music/analyze", wav, {"content-type": "audio/wav"})[0],
+            phases.append(g)
+            phases.append(
+                closed_loop(
+                    "analyze",
+                    workers,
+                    2000,
+                    phase_s,
+                    lambda i: _request(port, "POST", "/api/music/analyze", wav, {"content-type": "audio/wav"})[0],
+                )
             )
-            open_loop(port, gen_body, 3 * max(g["per_s"], 0.5), phase_s, 5000)
+            over = open_loop(port, gen_body, 3 * max(g["per_s"], 0.5), phase_s, 5000)
+            # under overload only 200 and 503 + Retry-After are right; anything else counts as an error
+            errors = sum(p["errors"] for p in phases) + over["other"] + over["no_retry_after"]
         finally:
             if proc.poll() is None:
                 os.kill(proc.pid, signal.SIGTERM)
@@ -242,8 +262,8 @@ def bench(model_dir: Path | None, phase_s: float) -> int:
                     os.kill(proc.pid, signal.SIGKILL)
                     proc.wait()
             log.close()
-    print(f"amd bench-server: done in {time.monotonic() - t_all:.0f} s (server exit {proc.returncode})")
-    return 0 if proc.returncode == 0 else 1
+    print(f"amd bench-server: done in {time.monotonic() - t_all:.0f} s, errors {errors}, server exit {proc.returncode}")
+    return 0 if proc.returncode == 0 and errors == 0 else 1
 
 
 def main(argv: list[str] | None = None) -> int:
