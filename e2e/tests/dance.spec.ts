@@ -152,6 +152,10 @@ test('a click track at 120 BPM: dance on its bars, beats on the clicks, audio in
   await studio.page.getByRole('button', { name: 'Redo', exact: true }).click();
   expect((await studio.timeline()).blocks).toHaveLength(timeline.blocks.length);
 
+  // Fixed seeds, so that the figure below is the same on every run of the same model.
+  for (let n = 1; n <= timeline.blocks.length; n++) {
+    await studio.page.getByRole('spinbutton', { name: `Seed ${n}`, exact: true }).fill(String(n));
+  }
   await studio.waitForModel();
   const joints = await studio.generate();
   const frames = joints.length / 66;
