@@ -59,6 +59,10 @@ describe('the page beat tracker on click tracks', () => {
       const est = estimateBeats(samples, SR, TEMPO, FPS);
       expect(est.noBeat).toBeNull();
       expect(Math.abs((est.tempoBpm ?? 0) / bpm - 1)).toBeLessThan(0.02);
+      const worst = Math.max(...clicks.map((c) => nearest(c, est.beatsS)));
+      console.log(
+        `${bpm} BPM from ${offset} s: tempo ${est.tempoBpm?.toFixed(2)}, worst click-to-beat ${(1000 * worst).toFixed(1)} ms`,
+      );
       const hit = clicks.filter((c) => nearest(c, est.beatsS) <= TOLERANCE_S).length;
       expect(hit / clicks.length).toBeGreaterThanOrEqual(0.95);
       for (const b of est.beatsS) expect(nearest(b, clicks)).toBeLessThanOrEqual(TOLERANCE_S);
@@ -68,6 +72,14 @@ describe('the page beat tracker on click tracks', () => {
       expect(Math.max(...est.onset)).toBe(1);
     });
   }
+
+  it('works at 44.1 kHz too (a larger window, its own onset lead)', () => {
+    const rate = 44100;
+    const { samples, clicks } = clickTrack(120, 10, 0.2, rate);
+    const est = estimateBeats(samples, rate, TEMPO, FPS);
+    expect(Math.abs((est.tempoBpm ?? 0) / 120 - 1)).toBeLessThan(0.02);
+    for (const c of clicks) expect(nearest(c, est.beatsS)).toBeLessThanOrEqual(TOLERANCE_S);
+  });
 
   it('reports the worst beat error it makes', () => {
     const { samples, clicks } = clickTrack(120, 20);
