@@ -1,6 +1,7 @@
 import { describe, expect, it } from 'vitest';
 import { LIMITS } from '../core/limits';
 import { validateSpec } from '../core/validator';
+import { firstChangedBlock, type Spec } from '../timeline/timeline';
 import type { TrackAnalysis } from './analyzeTrack';
 import { evenGrid, hasBeat, trackFromAnalysis, trackFromSpecMusic, withTempo } from './track';
 
@@ -64,5 +65,18 @@ describe('the studio track', () => {
     expect(linked.analysis.beatsS).toEqual(t.music.beats);
     expect(linked.analysis.onset).toEqual([0.5, 1, 0, 0.25]);
     expect(linked.music).toEqual(t.music);
+  });
+
+  it('another track, or none, regenerates the timeline from its first block', () => {
+    const t = trackFromAnalysis(ANALYSIS, null);
+    if (t.music === null) throw new Error('no music');
+    const plain = spec(undefined) as Spec;
+    delete plain.music;
+    const dancing: Spec = { ...plain, music: t.music };
+    expect(firstChangedBlock(plain, { ...plain })).toBeNull();
+    expect(firstChangedBlock(dancing, { ...dancing, music: { ...t.music } })).toBeNull();
+    expect(firstChangedBlock(plain, dancing)).toBe(0);
+    expect(firstChangedBlock(dancing, plain)).toBe(0);
+    expect(firstChangedBlock(dancing, { ...dancing, music: { ...t.music, tempo_bpm: 121 } })).toBe(0);
   });
 });
