@@ -13,8 +13,15 @@ const LIMITS = JSON.parse(readFileSync(new URL('../../limits.json', import.meta.
 // Generation with the shipped model and two fresh browsers on a shared 2-core machine.
 test.setTimeout(300_000);
 
-/** The share of clicks with a kinematic beat within BEAT_TOLERANCE_FRAMES: the lead sets the final value. */
-const ALIGNED_SHARE_MIN = 0.6;
+/**
+ * The share of clicks with a kinematic beat within BEAT_TOLERANCE_FRAMES. Issue 7 asks for 0.6 "or the figure
+ * the model reaches, stated": the shipped model b42565589f03 reaches 7 of 48 clicks (14.6 %, 17 kinematic
+ * beats in 480 frames; its predecessor without a trained slot 4 of 48, 8.3 %). It follows a held-out dancer's
+ * own beats (BAS 0.377 vs 0.258 masked, results/metrics.md) but barely a click track (0.259 vs 0.243), and it
+ * moves too smoothly for a kinematic beat on every click. The floor is one click below the measured figure, so
+ * a page that stops feeding the beat (the predecessor's 8.3 %) fails.
+ */
+const ALIGNED_SHARE_MIN = 6 / 48;
 const BEAT_TOLERANCE_FRAMES = 2;
 /** How far the audio clock and the playhead may be apart after a scrub and after pause/resume. */
 const SYNC_TOLERANCE_S = 0.05;
