@@ -192,7 +192,7 @@ def main(argv: list[str] | None = None) -> int:
 
     sw = sub.add_parser("vocabulary", help="issue 8's measured vocabulary section: the badge and known-prompt accuracy")
     sw.add_argument("--model", default=None, help="model folder or models root (default models/, current.json)")
-    sw.add_argument("--out", default=None, help="JSON to write (e.g. results/vocabulary.json; default: print only)")
+    sw.add_argument("--out", default=None, help="JSON to write (default: print only)")
     sw.add_argument("--limit", type=int, default=256, help="held-out phrasings to generate, 0 = all (default 256)")
     sw.add_argument("--seed", type=int, default=0, help="draw of the phrasings and noise seeds (default 0)")
     sw.add_argument("--backend", choices=("auto", "ort", "torch"), default="auto", help="denoiser (default auto)")

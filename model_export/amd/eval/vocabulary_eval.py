@@ -1,4 +1,4 @@
-"""`amd vocabulary`: the measured "vocabulary" section of issue 8 item 5 (results/vocabulary.json).
+"""The measured "vocabulary" section of issue 8 item 5 (in results/metrics.json; `amd vocabulary` alone).
 
 Two questions:
 
