@@ -6,9 +6,9 @@ import {
   parseModelsIndex,
   sri384,
   type FetchProgress,
-  type ModelCache,
   type ModelsIndex,
 } from './modelFiles';
+import { MemoryCache } from './memoryCache.fixture';
 import { GenerationError } from './types';
 
 const BASE = 'http://127.0.0.1:8000/';
@@ -50,23 +50,6 @@ function server(content: Record<string, Uint8Array>, status: Record<string, numb
     return Promise.resolve(new Response(content[name] as Uint8Array<ArrayBuffer>, { status: 200 }));
   }) as typeof fetch;
   return { fetchFn, requests };
-}
-
-class MemoryCache implements ModelCache {
-  readonly entries = new Map<string, Uint8Array>();
-  match(r: string) {
-    const b = this.entries.get(r);
-    return Promise.resolve(b === undefined ? undefined : new Response(b.slice()));
-  }
-  async put(r: string, resp: Response) {
-    this.entries.set(r, new Uint8Array(await resp.arrayBuffer()));
-  }
-  delete(r: string) {
-    return Promise.resolve(this.entries.delete(r));
-  }
-  keys() {
-    return Promise.resolve([...this.entries.keys()].map((url) => ({ url })));
-  }
 }
 
 async function failure(p: Promise<unknown>): Promise<GenerationError> {

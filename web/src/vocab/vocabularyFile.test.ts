@@ -1,6 +1,7 @@
 import { createHash } from 'node:crypto';
 import { describe, expect, it } from 'vitest';
-import { fetchModelFiles, MODEL_FILE_NAMES, parseModelsIndex, type ModelCache } from '../gen/modelFiles';
+import { fetchModelFiles, MODEL_FILE_NAMES, parseModelsIndex } from '../gen/modelFiles';
+import { MemoryCache } from '../gen/memoryCache.fixture';
 import { GenerationError } from '../gen/types';
 
 // vocabulary.json rides with the model files: listed in GET /api/models with its sha384, it is fetched,
@@ -34,23 +35,6 @@ function server(files: Record<string, Uint8Array>) {
     );
   };
   return { fetchFn, requests };
-}
-
-class MemoryCache implements ModelCache {
-  readonly entries = new Map<string, Uint8Array>();
-  match(r: string) {
-    const b = this.entries.get(r);
-    return Promise.resolve(b === undefined ? undefined : new Response(b.slice()));
-  }
-  async put(r: string, resp: Response) {
-    this.entries.set(r, new Uint8Array(await resp.arrayBuffer()));
-  }
-  delete(r: string) {
-    return Promise.resolve(this.entries.delete(r));
-  }
-  keys() {
-    return Promise.resolve([...this.entries.keys()].map((url) => ({ url })));
-  }
 }
 
 describe('vocabulary.json with the model files', () => {
