@@ -14,7 +14,8 @@ The per-frame slot (issue 7, DESIGN.md section 9): a dance take's current segmen
 signal (amd.core.beats.motion_beat_signal of its joints, cut from the whole take) with probability p_music and
 is masked otherwise, as every other example is — so the music condition is learned from the dance itself and
 text-only generation (mask 0) stays what it was. dance_repeat > 1 draws each dance example that many times per
-epoch (dance is ~4 % of the windows). init_from starts a fine-tune from another run's EMA weights.
+epoch (dance is ~4 % of the windows). init_from starts a fine-tune from another run's EMA weights (a parent
+without the overlapping output head gets one grown with zero tails, `grow_overlap`: the same predictions).
 Every current segment may be cropped (crop_prob) to a random length of 40..its own in units of 4, so all
 lengths are seen; crops that follow a previous motion keep their start. Batches hold segments of similar
 length (sorted within groups of batches) so little compute goes to padding.
@@ -42,6 +43,7 @@ import math
 import os
 import sys
 import time
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -58,7 +60,7 @@ from .core.beats import N_CHANNELS as N_MUSIC
 from .core.sampler import NUM_TRAIN_TIMESTEPS, alphas_cumprod
 from .core.skeleton import N_FEATURES
 from .data.corpus import REPO_ROOT
-from .model.denoiser import TEXT_DIM, Denoiser, DenoiserConfig, forward_flops
+from .model.denoiser import TEXT_DIM, Denoiser, DenoiserConfig, forward_flops, grow_overlap
 from .model.duration import (
     N_CLASSES,
     DurationConfig,
@@ -90,6 +92,7 @@ class TrainConfig:
     frames_per_token: int = 4
     prev_frames: int = 40
     n_music: int = 4
+    out_overlap: int = 0
     dropout: float = 0.1
     # losses: feature L2 (weight 1) plus these, in physical units (amd.model.recovery). On real batches with a
     # prediction x0 + 0.1 N (normalised) the unweighted terms are, relative to the feature term: root height
@@ -102,6 +105,7 @@ class TrainConfig:
     w_rotations: float = 1.0
     w_velocities: float = 100.0
     w_foot_sliding: float = 25.0
+    w_joint_velocities: float = 0.0
     # conditioning
     p_uncond: float = 0.1
     p_music: float = 0.0  # a dance example carries its beat signal with this probability (0: the slot stays empty)
@@ -146,6 +150,7 @@ class TrainConfig:
             frames_per_token=self.frames_per_token,
             prev_frames=self.prev_frames,
             n_music=self.n_music,
+            out_overlap=self.out_overlap,
             dropout=self.dropout,
         )
 
@@ -156,6 +161,7 @@ class TrainConfig:
             rotations=self.w_rotations,
             velocities=self.w_velocities,
             foot_sliding=self.w_foot_sliding,
+            joint_velocities=self.w_joint_velocities,
         )
 
     def to_dict(self) -> dict:
@@ -276,6 +282,7 @@ def load_data(cfg: TrainConfig, prepared: Path, text: np.ndarray | None = None) 
     takes: list[dict] = index["takes"]
     with np.load(prepared / "motion.npz") as m:
         feats = [m["features"]]
+        music, music_rows = dance_beat_signals(m, takes, len(feats[0]))
     with np.load(prepared / "stats.npz") as s:
         mean, std = s["mean"].astype(np.float32), s["std"].astype(np.float32)
     hashes = {"index.json": _sha256(prepared / "index.json"), "stats.npz": _sha256(prepared / "stats.npz")}
@@ -288,6 +295,9 @@ def load_data(cfg: TrainConfig, prepared: Path, text: np.ndarray | None = None) 
         compound = None
     base = len(feats[0])
     features = np.concatenate(feats).astype(np.float32, copy=False)
+    extra = len(features) - base  # compound rows carry no beat signal
+    music = np.concatenate([music, np.zeros((extra, music.shape[1]), music.dtype)])
+    music_rows = np.concatenate([music_rows, np.zeros(extra, bool)])
     features -= mean
     features /= std
 
@@ -312,15 +322,15 @@ def load_data(cfg: TrainConfig, prepared: Path, text: np.ndarray | None = None) 
         r0 = base + e["feature_range"][0] + e["prev_len"]
         ex[e["split"]].append((r0, e["cur_len"], e["b"], r0, min(p, e["prev_len"]), e["a"], 0))
     examples = {k: np.array(v, dtype=np.int64).reshape(-1, 7) for k, v in ex.items()}
-    music, music_rows = dance_beat_signals(prepared, takes, len(features))
     return MotionData(
         features, music, music_rows, mean, std, text, take_captions, heldout, takes, examples, prepared.name, hashes
     )
 
 
-def dance_beat_signals(prepared: Path, takes: list[dict], rows: int) -> tuple[np.ndarray, np.ndarray]:
+def dance_beat_signals(motion: Mapping[str, np.ndarray], takes: list[dict], rows: int) -> tuple[np.ndarray, np.ndarray]:
     """The beat signal of every dance take from its own joints, laid on the take's feature rows.
 
+    motion: the open motion.npz (its "joints" are read only when there is a dance take).
     Feature row i of a take is joint frame i (the features hold T - 1 frames: the last joint frame only gives
     the last velocity), so the take's signal over its T joint frames is cut to the feature rows."""
     from .core.beats import motion_beat_signal
@@ -331,8 +341,7 @@ def dance_beat_signals(prepared: Path, takes: list[dict], rows: int) -> tuple[np
     dance = [t for t in takes if t["content"] == DANCE]
     if not dance:
         return music, ok
-    with np.load(prepared / "motion.npz") as m:
-        joints = m["joints"]
+    joints = motion["joints"]
     for t in dance:
         (f0, f1), (j0, j1) = t["feature_range"], t["joint_range"]
         signal = motion_beat_signal(joints[j0:j1])
@@ -772,10 +781,13 @@ def _train(
                 f"init_from {cfg.init_from} was trained on prepared data {parent.get('data_key')}, the current "
                 f"one is {prepared.name}: a fine-tune needs the data its parent saw"
             )
-        if parent["denoiser"] != dcfg.to_dict():
+        weights, pcfg = parent["ema"], DenoiserConfig(**parent["denoiser"])  # older checkpoints lack newer fields
+        if pcfg.out_overlap == 0 < dcfg.out_overlap and dataclasses.replace(pcfg, out_overlap=dcfg.out_overlap) == dcfg:
+            weights = grow_overlap(weights, dcfg)  # the same function, with room to overlap
+        elif pcfg != dcfg:
             raise ValueError(f"init_from {cfg.init_from}: its denoiser {parent['denoiser']} is not this config's")
-        raw_model.load_state_dict(parent["ema"])
-        ema.load_state_dict(parent["ema"])
+        raw_model.load_state_dict(weights)
+        ema.load_state_dict(weights)
         log(f"fine-tune from {cfg.init_from} (step {parent['step']}, {parent['samples']} samples): its EMA weights")
     model: torch.nn.Module = raw_model
     if world > 1:

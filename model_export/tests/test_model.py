@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import io
 from pathlib import Path
 
@@ -19,8 +20,11 @@ from amd.model import (  # noqa: E402
     forward_flops,
     motion_losses,
 )
+from amd.model.denoiser import grow_overlap  # noqa: E402
 
 TINY = DenoiserConfig(width=32, depth=2, heads=2, prev_frames=16, max_frames=48, dropout=0.0)
+OVERLAP = dataclasses.replace(TINY, out_overlap=2)
+HEADS = pytest.mark.parametrize("cfg", [TINY, OVERLAP], ids=["own-frames", "overlap-2"])
 
 
 def _prepared_folder() -> Path:
@@ -95,8 +99,9 @@ def _model(cfg: DenoiserConfig = TINY, seed: int = 0) -> Denoiser:
     return m
 
 
-def test_output_shape_and_padded_frames_are_zero():
-    m, x = _model(), _inputs(TINY)
+@HEADS
+def test_output_shape_and_padded_frames_are_zero(cfg):
+    m, x = _model(cfg), _inputs(cfg)
     with torch.no_grad():
         y = m(**x)
     assert y.shape == (3, 48, N_FEATURES)
@@ -104,8 +109,9 @@ def test_output_shape_and_padded_frames_are_zero():
     assert y[0].abs().sum() > 0
 
 
-def test_padding_masked_prev_and_masked_music_change_no_valid_output():
-    m, x = _model(), _inputs(TINY)
+@HEADS
+def test_padding_masked_prev_and_masked_music_change_no_valid_output(cfg):
+    m, x = _model(cfg), _inputs(cfg)
     with torch.no_grad():
         base = m(**x)
         changed = dict(x)
@@ -113,12 +119,12 @@ def test_padding_masked_prev_and_masked_music_change_no_valid_output():
         changed["x_t"] = x["x_t"].clone()
         changed["x_t"][1, 40:] = 100 * torch.randn(8, N_FEATURES, generator=g)  # padding
         changed["prev_motion"] = x["prev_motion"].clone()
-        changed["prev_motion"][0] = torch.randn(TINY.prev_frames, N_FEATURES, generator=g)  # no prev at all
-        changed["prev_motion"][1, : TINY.prev_frames // 2 + 1] = 50.0  # the masked left part
+        changed["prev_motion"][0] = torch.randn(cfg.prev_frames, N_FEATURES, generator=g)  # no prev at all
+        changed["prev_motion"][1, : cfg.prev_frames // 2 + 1] = 50.0  # the masked left part
         changed["text_prev"] = x["text_prev"].clone()
         changed["text_prev"][0] = torch.randn(384, generator=g)  # masked with the prev motion
         changed["music"] = x["music"].clone()
-        changed["music"][:2] = torch.randn(2, 48, TINY.n_music, generator=g)  # music masked in rows 0, 1
+        changed["music"][:2] = torch.randn(2, 48, cfg.n_music, generator=g)  # music masked in rows 0, 1
         changed["music"][2, 44:] = 9.0  # row 2's padding
         after = m(**changed)
     for row, n in enumerate((48, 40, 44)):
@@ -134,8 +140,9 @@ def test_padding_masked_prev_and_masked_music_change_no_valid_output():
     assert not torch.allclose(moved[2, :44], base[2, :44], atol=1e-4)
 
 
-def test_batch_rows_are_independent_and_length_padding_is_free():
-    m, x = _model(), _inputs(TINY)
+@HEADS
+def test_batch_rows_are_independent_and_length_padding_is_free(cfg):
+    m, x = _model(cfg), _inputs(cfg)
     with torch.no_grad():
         full = m(**x)
         one = {k: v[1:2] for k, v in x.items()}
@@ -197,10 +204,11 @@ def test_flops_formula_is_facts_section_12():
     assert f["total"] > f["transformer"]
 
 
-def test_tiny_denoiser_exports_to_onnx_and_onnxruntime_agrees():
+@HEADS
+def test_tiny_denoiser_exports_to_onnx_and_onnxruntime_agrees(cfg):
     import onnxruntime as ort
 
-    m, x = _model(), _inputs(TINY, b=2)
+    m, x = _model(cfg), _inputs(cfg, b=2)
     names = list(x)
     buf = io.BytesIO()
     torch.onnx.export(
@@ -223,3 +231,47 @@ def test_tiny_denoiser_exports_to_onnx_and_onnxruntime_agrees():
         with torch.no_grad():
             want = m(**{k: torch.from_numpy(v) for k, v in feeds.items()}).numpy()
         assert np.abs(got - want).max() < 1e-4, frames
+
+
+def test_overlap_head_grown_from_a_parent_predicts_what_the_parent_does():
+    parent = _model(TINY)
+    child = Denoiser(OVERLAP).eval()
+    child.load_state_dict(grow_overlap(parent.state_dict(), OVERLAP))
+    x = _inputs(TINY)
+    with torch.no_grad():
+        assert torch.equal(child(**x), parent(**x))
+    with pytest.raises(ValueError, match="rows"):
+        grow_overlap(child.state_dict(), OVERLAP)  # already grown
+
+
+def test_overlap_head_writes_across_token_boundaries_and_only_there():
+    # A head whose rows are all zero but one token's right tail: that token's neighbour gets it, no one else.
+    m = _model(OVERLAP)
+    k, o, c = OVERLAP.frames_per_token, OVERLAP.out_overlap, N_FEATURES
+    with torch.no_grad():
+        m.motion_out.weight.zero_()
+        m.motion_out.bias.zero_()
+        m.motion_out.bias[(o + k) * c : (o + k + 1) * c] = 1.0  # the first tail frame of every token
+        y = m(**_inputs(OVERLAP))
+    lit = (y[0].abs().sum(dim=-1) > 0).nonzero().flatten().tolist()
+    assert lit == list(range(k, 48, k)), "frame 0 of every token but the first, from its left neighbour"
+    lit = (y[1].abs().sum(dim=-1) > 0).nonzero().flatten().tolist()
+    assert lit == list(range(k, 40, k)), "row 1 is 40 frames long: its padded tokens write nothing"
+
+
+def test_joint_velocity_loss_sees_a_jump_that_per_frame_terms_barely_see():
+    g = torch.Generator().manual_seed(3)
+    target = torch.randn(1, 24, N_FEATURES, generator=g) * 0.01
+    mask = torch.ones(1, 24)
+    heights = slice(FEATURE_SLICES["ric"][0] + 1, FEATURE_SLICES["ric"][1], 3)  # y of ric: not turned by the heading
+    jump = target.clone()
+    jump[:, 12:, heights] += 0.05  # every joint 5 cm higher from frame 12 on
+    drift = target.clone()
+    drift[:, :, heights] += 0.05  # the same offset everywhere: no jump
+    w = LossWeights()
+    step, flat = (
+        motion_losses(p, target, mask, torch.zeros(N_FEATURES), torch.ones(N_FEATURES), w) for p in (jump, drift)
+    )
+    assert float(flat["joint_velocities"]) < 1e-12
+    assert float(step["joint_velocities"]) > 1e-5
+    assert float(step["positions"]) < float(flat["positions"]), "per frame the jump is the smaller error"

@@ -199,7 +199,8 @@ def _with_dance(cfg, content: str = "jump"):
 
     data = load_data(cfg, Path(cfg.data_dir))
     takes = [t | {"content": "dance"} if t["content"] == content else t for t in data.takes]
-    music, rows = dance_beat_signals(Path(cfg.data_dir), takes, len(data.features))
+    with np.load(Path(cfg.data_dir) / "motion.npz") as m:
+        music, rows = dance_beat_signals(m, takes, len(data.features))
     return dataclasses.replace(data, takes=takes, music=music, music_rows=rows)
 
 
@@ -248,6 +249,17 @@ def test_a_fine_tune_starts_from_its_parents_ema_and_keeps_its_duration_network(
     assert (tmp_path / "child" / "duration.pt").read_bytes() == (tmp_path / "parent" / "duration.pt").read_bytes()
     with pytest.raises(ValueError, match="denoiser"):
         train(dataclasses.replace(child_cfg, width=cfg.width * 2, max_steps=1), tmp_path / "wide", quiet=True)
+    # a child with the overlapping output head: its head is the parent's, grown with zero tails
+    train(dataclasses.replace(child_cfg, out_overlap=2, max_steps=1), tmp_path / "overlap", quiet=True)
+    grown = load_checkpoint(tmp_path / "overlap" / "ckpt.pt")["model"]
+    c = N_FEATURES
+    k = cfg.frames_per_token
+    for name in ("motion_out.weight", "motion_out.bias"):
+        head = grown[name].reshape(k + 4, c, *grown[name].shape[1:])
+        torch.testing.assert_close(
+            head[2 : 2 + k].reshape(parent["ema"][name].shape), parent["ema"][name], rtol=0, atol=0
+        )
+        assert not head[:2].any() and not head[2 + k :].any()
 
 
 def test_a_few_steps_reduce_the_loss_on_a_fixed_batch(cfg):

@@ -33,6 +33,7 @@ from ..core.beats import click_energy, click_track, random_beat_frames, real_sty
 from ..core.music import analysis_of_track, music_limits, spec_music_from_analysis
 from ..core.skeleton import FPS
 from . import metrics
+from .generation import timeline_spec
 
 DANCE = "dance"
 DANCE_TEMPOS = (90.0, 120.0, 140.0)
@@ -105,17 +106,6 @@ def dance_prompt(style: str) -> str:
     return f"a person {phrases.train[0]}" if phrases else "a person dances"
 
 
-def _spec(prompt: str, frames: int, seed: int, music: dict[str, Any] | None) -> dict:
-    spec: dict[str, Any] = {
-        "version": 1,
-        "blocks": [{"prompt": prompt, "duration_s": frames / FPS, "seed": int(seed)}],
-        "modes": [],
-    }
-    if music is not None:
-        spec["music"] = music
-    return spec
-
-
 def dance_section(
     generate: Callable[[list[dict]], list[np.ndarray]],
     to_joints: Callable[[np.ndarray], np.ndarray],
@@ -155,7 +145,7 @@ def dance_section(
             }
             for c, analysis in conditions.items():
                 music = None if analysis is None else spec_music_from_analysis(analysis)
-                specs.append(_spec(prompt, it.frames, s, music))
+                specs.append(timeline_spec([(prompt, it.frames, s)], music=music))
                 keys.append((i, c))
         feats = generate(specs)
         per_cond: dict[str, list[np.ndarray]] = {c: [] for c in CONDITIONS}

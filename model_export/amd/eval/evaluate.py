@@ -29,8 +29,8 @@ median of the training takes (as `amd train` reports it).
 Sections beside issue 3's tables: `vocabulary` (issue 8, amd.eval.vocabulary_eval: the badge's ROC-AUC and
 precision / recall, content accuracy of generated held-out phrasings), `dance` (issue 7, amd.eval.dance: Beat
 Align Score with the music slot against its masked and random controls; FID and diversity of dance) when the test
-split has dance, and `parent` (given --parent, the metrics.json of the model before the music slot: whether each
-text-only figure's 95 % interval overlaps the parent's).
+split has dance, and `parent` (given --parent, the metrics.json of the model this one was fine-tuned from:
+whether each text-only figure's 95 % interval overlaps the parent's).
 
 Writes results/metrics.json and results/metrics.md (what it prints), and the headline figures into the evaluated
 model's manifest.json as "evaluation" (`record_evaluation`; the version hash does not cover the manifest's other
@@ -55,7 +55,14 @@ from ..core.timeline import MODES, Sampling, Timeline, generate_timelines, texts
 from ..data.corpus import REPO_ROOT
 from . import metrics
 from .data import EvalData, load_eval_data, npz_member
-from .generation import DurationModel, ExportedModel, load_exported, make_denoiser, resolve_model_dir
+from .generation import (
+    DurationModel,
+    ExportedModel,
+    load_exported,
+    make_denoiser,
+    resolve_model_dir,
+    timeline_spec,
+)
 from .train_evaluator import Evaluator, load_evaluator_config, load_or_train, resolve_data_dir
 
 FPS = 20
@@ -162,9 +169,7 @@ def compound_item(data: EvalData, cs: CompoundSet, pair: dict, rng: np.random.Ge
 
 
 def spec_of(item: Item, seeds: Sequence[int], mode: str | None) -> dict:
-    parts = zip(item.prompts, item.frames, seeds, strict=True)
-    blocks = [{"prompt": p, "duration_s": f / FPS, "seed": int(s)} for p, f, s in parts]
-    return {"version": 1, "blocks": blocks, "modes": [mode] * (len(blocks) - 1) if mode else []}
+    return timeline_spec(list(zip(item.prompts, item.frames, seeds, strict=True)), mode)
 
 
 class Generator:
@@ -793,9 +798,10 @@ def render_markdown(result: dict, timing: dict, data: EvalData, cs: CompoundSet)
     if "parent" in result:
         p = result["parent"]
         lines += [
-            f"## Text-only figures against the model before the music slot ({p['model']})",
+            f"## Text-only figures against the parent model ({p['model']})",
             "",
-            f"{p['overlapping']} of {p['of']} generated-row figures have 95 % intervals overlapping the parent's.",
+            f"{p['overlapping']} of {p['of']} generated-row figures have 95 % intervals overlapping the parent's; "
+            "the others:",
             "",
             "| table | row | metric | this | parent |",
             "|---|---|---|---|---|",

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.skeleton import FPS
 from ..core.timeline import Conditioning, ModelShape, Sampling
 
 TORCH_PARITY = 1e-4
@@ -61,6 +63,20 @@ def load_exported(model_dir: Path) -> ExportedModel:
         std=np.asarray(stats["std"], dtype=np.float64),
         n_music=int(d.get("n_music", 0)),
     )
+
+
+def timeline_spec(
+    blocks: Sequence[tuple[str, int, int]], mode: str | None = None, music: dict[str, Any] | None = None
+) -> dict:
+    """The timeline spec of (prompt, frames, seed) blocks joined by `mode` at every seam, dancing to `music`."""
+    spec: dict[str, Any] = {
+        "version": 1,
+        "blocks": [{"prompt": p, "duration_s": f / FPS, "seed": int(s)} for p, f, s in blocks],
+        "modes": [mode] * (len(blocks) - 1) if mode else [],
+    }
+    if music is not None:
+        spec["music"] = music
+    return spec
 
 
 def resolve_model_dir(path: str | Path | None) -> Path:

@@ -25,12 +25,17 @@ the segment; fewer frames are padded on the left with prev_mask 0), prev_mask (B
 length (B,) frames (<= F, a multiple of fpt), music (B, F, n_music), music_mask (B, F). Padded frames (index >=
 length) are zeroed and their tokens left out of attention, so they change nothing in the valid outputs.
 
+The output head writes each current token's fpt frames and, with out_overlap = o > 0, o more on either side
+that add into its neighbours' (`_overlap_add`): without it every token boundary was a step in the recovered
+joints. The shipped model has o = 2 (configs/smooth.json holds the measurement).
+
 Only plain ops (Linear, LayerNorm, MatMul, Softmax, GELU via erf, Gather, Where), no fused attention kernel:
 the same graph exports to ONNX for onnxruntime-web (the tests export it and compare onnxruntime's output).
 
 Size (configs/shipped.json's notes hold the measurements): 192 wide, 4 layers, 4 frames per token, 40 previous
-frames = 63 tokens and 0.56 GFLOP per guided step at 196 frames (`forward_flops`), ~100 training samples/s on
-two cores. The WASM budget binds, not training: <= 0.8 GFLOP for 10 DDIM steps, ~0.4 for 20 (FACTS.md section 12).
+frames = 63 tokens and 0.56 GFLOP per guided step at 196 frames (0.60 with the overlapping head,
+`forward_flops`), ~100 training samples/s on two cores. The WASM budget binds, not training: <= 0.8 GFLOP for
+10 DDIM steps, ~0.4 for 20 (FACTS.md section 12).
 """
 
 from __future__ import annotations
@@ -57,6 +62,7 @@ class DenoiserConfig:
     prev_frames: int = 40  # the last 2 s of the previous segment
     max_frames: int = 196  # 9.8 s
     n_music: int = 4  # the reserved per-frame condition channel (section 9: beat phase sin/cos, pulse, energy)
+    out_overlap: int = 0  # frames each current token's output also writes into each neighbour (overlap-add)
     dropout: float = 0.1
     n_features: int = N_FEATURES
     text_dim: int = TEXT_DIM
@@ -67,6 +73,8 @@ class DenoiserConfig:
         for name in ("prev_frames", "max_frames"):
             if getattr(self, name) % self.frames_per_token:
                 raise ValueError(f"{name} {getattr(self, name)} is not a multiple of frames_per_token")
+        if not 0 <= self.out_overlap <= self.frames_per_token:
+            raise ValueError(f"out_overlap {self.out_overlap} must be within 0..frames_per_token")
 
     @property
     def n_tokens(self) -> int:
@@ -90,7 +98,7 @@ def forward_flops(cfg: DenoiserConfig, batch: int = 2, frames: int | None = None
     per_token = 2 * (4 + 2 * cfg.mlp_ratio) * d * d  # qkv, out, MLP: 24 D^2 at mlp_ratio 4
     transformer = cfg.depth * batch * (per_token * n + 4 * n * n * d)
     motion_in = 2 * (n_prev + n_cur) * k * cfg.n_features * d
-    motion_out = 2 * n_cur * d * k * cfg.n_features
+    motion_out = 2 * n_cur * d * (k + 2 * cfg.out_overlap) * cfg.n_features
     music_in = 2 * n_cur * k * cfg.n_music * d
     cond = 2 * (2 * cfg.text_dim * d + 2 * d * d)
     projections = batch * (motion_in + motion_out + music_in + cond)
@@ -171,7 +179,7 @@ class Denoiser(nn.Module):
         self.drop = nn.Dropout(cfg.dropout)
         self.blocks = nn.ModuleList([Block(cfg) for _ in range(cfg.depth)])
         self.ln_f = nn.LayerNorm(d)
-        self.motion_out = nn.Linear(d, k * cfg.n_features)
+        self.motion_out = nn.Linear(d, (k + 2 * cfg.out_overlap) * cfg.n_features)
         self.apply(self._init_weights)
         nn.init.normal_(self.prev_pos, std=0.02)
         nn.init.normal_(self.cur_pos, std=0.02)
@@ -238,8 +246,48 @@ class Denoiser(nn.Module):
         z = self.drop(z)
         for block in self.blocks:
             z = block(z, key_bias)
-        out = self.motion_out(self.ln_f(z[:, -n_cur:]))  # (B, n_cur, fpt * 263)
-        return out.reshape(b, f, cfg.n_features) * cur_frame_mask[..., None]
+        out = self.motion_out(self.ln_f(z[:, -n_cur:])) * cur_token_mask[..., None]  # (B, n_cur, (fpt + 2o) 263)
+        return self._overlap_add(out).reshape(b, f, cfg.n_features) * cur_frame_mask[..., None]
+
+    def _overlap_add(self, out: Tensor) -> Tensor:
+        """(B, n, (fpt + 2o) * C) token outputs -> (B, n, fpt, C) frames: token i writes frames i*fpt - o ..
+        (i+1)*fpt + o - 1, and the overlapping parts add up.
+
+        With o = 0 (every token writes only its own frames) the recovered joints jumped at every token boundary:
+        the third difference across a boundary was ~18x the one inside a token (2026-12-14, shipped model 4
+        frames per token). Overlap lets two neighbouring tokens agree on the frames they share. Padded tokens
+        were zeroed by the caller, so they add nothing to the last valid token. Slices and Concat only (ONNX).
+        """
+        cfg = self.cfg
+        k, o, c = cfg.frames_per_token, cfg.out_overlap, cfg.n_features
+        b, n, _ = out.shape
+        y = out.reshape(b, n, k + 2 * o, c)
+        own = y[:, :, o : o + k]
+        if o == 0:
+            return own
+        token = y.new_zeros(b, 1, o, c)
+        middle = y.new_zeros(b, n, k - o, c)
+        from_prev = torch.cat([token, y[:, :-1, o + k :]], dim=1)  # token i-1's right tail -> token i's head
+        from_next = torch.cat([y[:, 1:, :o], token], dim=1)  # token i+1's left tail -> token i's end
+        return own + torch.cat([from_prev, middle], dim=2) + torch.cat([middle, from_next], dim=2)
 
     def num_params(self) -> int:
         return sum(p.numel() for p in self.parameters())
+
+
+def grow_overlap(state: dict[str, Tensor], cfg: DenoiserConfig) -> dict[str, Tensor]:
+    """A state dict of the same denoiser without output overlap -> one for `cfg` that computes the same function.
+
+    The token's own frames keep their output rows; the new tail rows start at zero, so a fine-tune with
+    out_overlap > 0 starts from exactly its parent's predictions.
+    """
+    k, o, c = cfg.frames_per_token, cfg.out_overlap, cfg.n_features
+    grown = dict(state)
+    for name in ("motion_out.weight", "motion_out.bias"):
+        old = state[name]
+        if old.shape[0] != k * c:
+            raise ValueError(f"{name} has {old.shape[0]} rows, a head without overlap has {k * c}")
+        new = old.new_zeros(((k + 2 * o) * c, *old.shape[1:]))
+        new[o * c : (o + k) * c] = old
+        grown[name] = new
+    return grown

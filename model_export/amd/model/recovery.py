@@ -60,6 +60,7 @@ class LossWeights:
     rotations: float = 1.0
     velocities: float = 1.0
     foot_sliding: float = 1.0
+    joint_velocities: float = 0.0
 
 
 def _masked_mean(values: Tensor, mask: Tensor) -> Tensor:
@@ -76,9 +77,12 @@ def motion_losses(
     pred, target: (B, T, 263) normalised x0 (prediction and ground truth); frame_mask (B, T) 1 on valid frames.
     Terms: "features" L2 in normalised space; then, denormalised, "root_height" (m²), "positions" of the
     recovered joints (m²), "rotations" of the 6-D slice, "velocities" of the local_vel slice ((m/frame)²),
-    and "foot_sliding": the squared frame-to-frame displacement of the four foot joints of the *prediction*
+    "foot_sliding": the squared frame-to-frame displacement of the four foot joints of the *prediction*
     where the ground truth marks contact (the velocity t -> t+1 belongs to frame t, so the last valid frame of
-    each segment, whose successor is padding or unknown, does not count).
+    each segment, whose successor is padding or unknown, does not count), and "joint_velocities": MDM's
+    velocity loss, the squared error of the recovered joints' frame-to-frame displacement ((m/frame)², pairs of
+    valid frames only). The local_vel slice alone lets the recovered joints jump between two frames that are
+    each close to the truth; this term is what sees such a jump.
     """
     m = frame_mask.to(pred.dtype)
     terms = {"features": _masked_mean((pred - target) ** 2, m)}
@@ -93,6 +97,8 @@ def motion_losses(
     disp = ((jp[:, 1:, feet] - jp[:, :-1, feet]) ** 2).sum(dim=-1)  # (B, T-1, 4)
     contact = (g[:, :-1, _CONTACT] > 0.5).to(pred.dtype) * (m[:, 1:] * m[:, :-1])[..., None]
     terms["foot_sliding"] = (disp * contact).sum() / contact.sum().clamp(min=1.0)
+    dp, dg = jp[:, 1:] - jp[:, :-1], jg[:, 1:] - jg[:, :-1]
+    terms["joint_velocities"] = _masked_mean((dp - dg) ** 2, m[:, 1:] * m[:, :-1])
     w = weights
     terms["loss"] = (
         terms["features"]
@@ -101,5 +107,6 @@ def motion_losses(
         + w.rotations * terms["rotations"]
         + w.velocities * terms["velocities"]
         + w.foot_sliding * terms["foot_sliding"]
+        + w.joint_velocities * terms["joint_velocities"]
     )
     return terms

@@ -18,23 +18,12 @@
 //   come last.
 // Every limit comes from `limits.json` through `Limits`; none is written here.
 
+import type { ErrorItem } from '../api/types';
 import { LIMITS, stepsPerSecond, type Limits } from './limits';
 
-/** The codes of `errors[]` items in a 422 `validation_failed` (RELIABILITY.md section 2). */
-export type ItemCode =
-  | 'schema_violation'
-  | 'prompt_empty'
-  | 'prompt_too_long'
-  | 'prompt_control_char'
-  | 'empty_timeline'
-  | 'too_many_blocks'
-  | 'duration_out_of_range'
-  | 'duration_off_step'
-  | 'seed_out_of_range'
-  | 'unknown_mode'
-  | 'total_too_long'
-  | 'invalid_motion'
-  | 'invalid_music';
+/** The codes of `errors[]` items in a 422 `validation_failed` (RELIABILITY.md section 2), as the server's
+ * OpenAPI document lists them: a code added on one side only fails the type check. */
+export type ItemCode = ErrorItem['code'];
 
 /** One reason a value was refused: an RFC 6901 pointer into it and a stable code, never the value. */
 export interface Violation {

@@ -1,17 +1,18 @@
-import { useEffect, useRef } from 'react';
-import { LIMITS } from '../core/limits';
-import { promptCode } from '../core/validator';
+import { useCallback } from 'react';
 import type { GenerationSession } from '../timeline/session';
 import type { TimelineStore } from '../timeline/store';
-import { applySuggestion, type Timeline } from '../timeline/timeline';
+import { applySuggestion, type Block, type Timeline } from '../timeline/timeline';
+import { useAskOnPause } from './useAskOnPause';
 
 // Asks the duration network about a prompt once the user stops typing for this long.
 const SUGGEST_AFTER_MS = 350;
 
+const stale = (block: Block): boolean => block.suggestion?.prompt !== block.prompt;
+
 /**
  * Keeps each block's duration suggestion in step with its prompt: a valid prompt whose suggestion is
  * missing or stale is sent to the duration network (debounced), and the answer is recorded without an
- * undo step. Only valid prompts are sent: nothing invalid reaches the model.
+ * undo step.
  */
 export function useDurationSuggestions(
   timeline: Timeline,
@@ -19,41 +20,15 @@ export function useDurationSuggestions(
   session: GenerationSession,
   ready: boolean,
 ): void {
-  const pending = useRef(new Map<number, { prompt: string; timer: number }>());
-
-  useEffect(() => {
-    if (!ready) return;
-    const timers = pending.current;
-    for (const block of timeline.blocks) {
-      const { id, prompt } = block;
-      const wanted = promptCode(prompt, LIMITS) === null && block.suggestion?.prompt !== prompt;
-      const queued = timers.get(id);
-      if (queued !== undefined && (!wanted || queued.prompt !== prompt)) {
-        window.clearTimeout(queued.timer);
-        timers.delete(id);
-      }
-      if (!wanted || timers.has(id)) continue;
-      const timer = window.setTimeout(() => {
-        session.suggestDuration(prompt).then(
-          (s) => {
-            timers.delete(id);
-            store.amend((t) => applySuggestion(t, id, { prompt, seconds: s.seconds, probs: s.probs }));
-          },
-          () => {
-            // No suggestion (model busy or gone): the block keeps its duration, which the user can set.
-            timers.delete(id);
-          },
-        );
-      }, SUGGEST_AFTER_MS);
-      timers.set(id, { prompt, timer });
-    }
-  }, [timeline, store, session, ready]);
-
-  useEffect(() => {
-    const timers = pending.current;
-    return () => {
-      for (const { timer } of timers.values()) window.clearTimeout(timer);
-      timers.clear();
-    };
-  }, []);
+  const ask = useCallback(
+    (id: number, prompt: string) =>
+      session.suggestDuration(prompt).then(
+        (s) => store.amend((t) => applySuggestion(t, id, { prompt, seconds: s.seconds, probs: s.probs })),
+        () => {
+          // No suggestion (model busy or gone): the block keeps its duration, which the user can set.
+        },
+      ),
+    [session, store],
+  );
+  useAskOnPause(timeline.blocks, ready, SUGGEST_AFTER_MS, stale, ask);
 }

@@ -1,9 +1,8 @@
-import { useEffect, useRef, useState } from 'react';
-import { LIMITS } from '../core/limits';
-import { promptCode } from '../core/validator';
+import { useCallback, useState } from 'react';
 import type { GenerationSession } from '../timeline/session';
 import type { Block, Timeline } from '../timeline/timeline';
 import type { Understanding } from '../vocab/vocabulary';
+import { useAskOnPause } from './useAskOnPause';
 
 // Feedback follows typing, but only once the user pauses this long: the encoder runs once per pause.
 const FEEDBACK_AFTER_MS = 250;
@@ -26,38 +25,16 @@ export function usePromptFeedback(
   ready: boolean,
 ): ReadonlyMap<number, BlockFeedback> {
   const [answers, setAnswers] = useState<ReadonlyMap<number, BlockFeedback>>(new Map());
-  const pending = useRef(new Map<number, { prompt: string; timer: number }>());
-
-  useEffect(() => {
-    if (!ready) return;
-    const timers = pending.current;
-    for (const { id, prompt } of timeline.blocks) {
-      const wanted = promptCode(prompt, LIMITS) === null && answers.get(id)?.prompt !== prompt;
-      const queued = timers.get(id);
-      if (queued !== undefined && (!wanted || queued.prompt !== prompt)) {
-        window.clearTimeout(queued.timer);
-        timers.delete(id);
-      }
-      if (!wanted || timers.has(id)) continue;
-      const record = (understanding: Understanding | null): void => {
-        if (timers.get(id)?.prompt === prompt) timers.delete(id);
+  const stale = useCallback((block: Block) => answers.get(block.id)?.prompt !== block.prompt, [answers]);
+  const ask = useCallback(
+    (id: number, prompt: string) => {
+      const record = (understanding: Understanding | null): void =>
         setAnswers((old) => new Map(old).set(id, { prompt, understanding }));
-      };
-      const timer = window.setTimeout(() => {
-        session.understand(prompt).then(record, () => record(null));
-      }, FEEDBACK_AFTER_MS);
-      timers.set(id, { prompt, timer });
-    }
-  }, [timeline, session, ready, answers]);
-
-  useEffect(() => {
-    const timers = pending.current;
-    return () => {
-      for (const { timer } of timers.values()) window.clearTimeout(timer);
-      timers.clear();
-    };
-  }, []);
-
+      return session.understand(prompt).then(record, () => record(null));
+    },
+    [session],
+  );
+  useAskOnPause(timeline.blocks, ready, FEEDBACK_AFTER_MS, stale, ask);
   return answers;
 }
 
