@@ -280,24 +280,22 @@ def load_data(cfg: TrainConfig, prepared: Path, text: np.ndarray | None = None) 
     """Read a prepared folder; `text` are the embeddings of all_captions(takes) when already computed."""
     index = json.loads((prepared / "index.json").read_text())
     takes: list[dict] = index["takes"]
-    with np.load(prepared / "motion.npz") as m:
-        feats = [m["features"]]
-        music, music_rows = dance_beat_signals(m, takes, len(feats[0]))
     with np.load(prepared / "stats.npz") as s:
         mean, std = s["mean"].astype(np.float32), s["std"].astype(np.float32)
     hashes = {"index.json": _sha256(prepared / "index.json"), "stats.npz": _sha256(prepared / "stats.npz")}
     compound = index.get("compound_pairs") if cfg.compound_pairs else None
+    compound_feats: list[np.ndarray] = []
     if compound is not None and (prepared / "compound.npz").is_file():
-        with np.load(prepared / "compound.npz") as m:
-            feats.append(m["features"])
+        with np.load(prepared / "compound.npz") as c:
+            compound_feats.append(c["features"])
         hashes["compound.npz"] = _sha256(prepared / "compound.npz")
     else:
         compound = None
-    base = len(feats[0])
-    features = np.concatenate(feats).astype(np.float32, copy=False)
-    extra = len(features) - base  # compound rows carry no beat signal
-    music = np.concatenate([music, np.zeros((extra, music.shape[1]), music.dtype)])
-    music_rows = np.concatenate([music_rows, np.zeros(extra, bool)])
+    with np.load(prepared / "motion.npz") as m:
+        takes_feats = m["features"]
+        base = len(takes_feats)
+        features = np.concatenate([takes_feats, *compound_feats]).astype(np.float32, copy=False)
+        music, music_rows = dance_beat_signals(m, takes, len(features))  # compound rows (>= base) carry none
     features -= mean
     features /= std
 

@@ -252,14 +252,13 @@ def test_a_fine_tune_starts_from_its_parents_ema_and_keeps_its_duration_network(
     # a child with the overlapping output head: its head is the parent's, grown with zero tails
     train(dataclasses.replace(child_cfg, out_overlap=2, max_steps=1), tmp_path / "overlap", quiet=True)
     grown = load_checkpoint(tmp_path / "overlap" / "ckpt.pt")["model"]
-    c = N_FEATURES
-    k = cfg.frames_per_token
+    k, o = cfg.frames_per_token, 2
     for name in ("motion_out.weight", "motion_out.bias"):
-        head = grown[name].reshape(k + 4, c, *grown[name].shape[1:])
+        head = grown[name].reshape(k + 2 * o, N_FEATURES, *grown[name].shape[1:])
         torch.testing.assert_close(
-            head[2 : 2 + k].reshape(parent["ema"][name].shape), parent["ema"][name], rtol=0, atol=0
+            head[o : o + k].reshape(parent["ema"][name].shape), parent["ema"][name], rtol=0, atol=0
         )
-        assert not head[:2].any() and not head[2 + k :].any()
+        assert not head[:o].any() and not head[o + k :].any()
 
 
 def test_a_few_steps_reduce_the_loss_on_a_fixed_batch(cfg):
