@@ -206,4 +206,4 @@ def test_L7_overload_gets_only_200_or_503_with_retry_after_and_health_stays_fast
     assert f"503 share {out['share_503']:.1%}" in printed
     assert f"rejection p99 {out['rejection_p99_ms']:.1f} ms" in printed and "no Retry-After 0" in printed
     assert out["rejection_p99_ms"] < 50
-    assert out["health_max_ms"] < 100
+    assert out["health_p99_ms"] < 100  # RELIABILITY.md §1.3: health < 100 ms p99

@@ -99,9 +99,9 @@ def closed_loop(name: str, clients: int, max_requests: int, max_s: float, one: C
 
 def open_loop(port: int, body: bytes, rate: float, max_s: float, max_requests: int) -> dict:
     """The overload phase (L7): generate arrivals at a fixed rate, each in its own thread whatever the server
-    answers (open loop), health probed every 10 arrivals; bounded in requests and seconds. Returns the 503
-    share, the rejection p99, the statuses other than 200/503, the 503s without a valid Retry-After, health
-    latency, and every (status, seconds, headers)."""
+    answers (open loop), health probed every 5 arrivals (enough probes that the p99 is not the one slowest);
+    bounded in requests and seconds. Returns the 503 share, the rejection p99, the statuses other than
+    200/503, the 503s without a valid Retry-After, health latency, and every (status, seconds, headers)."""
     results: list[tuple[int, float, dict[str, str]]] = []
     lock = threading.Lock()
     threads = []
@@ -123,7 +123,7 @@ def open_loop(port: int, body: bytes, rate: float, max_s: float, max_requests: i
         t.start()
         threads.append(t)
         n += 1
-        if n % 10 == 0:
+        if n % 5 == 0:
             t0 = time.perf_counter()
             _request(port, "GET", "/api/health")
             health.append(time.perf_counter() - t0)
@@ -145,7 +145,6 @@ def open_loop(port: int, body: bytes, rate: float, max_s: float, max_requests: i
         "other_statuses": sorted(set(other)),
         "no_retry_after": no_retry,
         "health_p99_ms": _pct(health, 0.99) * 1000,
-        "health_max_ms": max(health, default=float("nan")) * 1000,
         "results": results,
     }
     print(
