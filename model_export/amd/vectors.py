@@ -233,6 +233,7 @@ _EVERY_MODE = _toy_spec(
 )
 _THREE_AMD = _toy_spec([("walk", 2.0, 1), ("run", 2.2, 2), ("stop", 2.4, 3)], ["AMD", "AMD"])
 _TWO = _toy_spec([("walk", 2.0, 5), ("run", 2.0, 6)], ["AMD"])
+_FULL_FIRST = _toy_spec([("walk", 4.8, 3), ("run", 2.0, 4)], ["AMD"])  # 96 frames = TIMELINE_TOY_SHAPE.max_frames
 _RESEEDED = {**_EVERY_MODE, "blocks": [dict(b) for b in _EVERY_MODE["blocks"]]}
 _RESEEDED["blocks"][3]["seed"] = 99
 
@@ -264,6 +265,7 @@ class TimelineCase:
 
 TIMELINE_CASES = (
     TimelineCase("one block", _toy_spec([("walk", 2.0, 7)], [])),
+    TimelineCase("a block of max_frames: no room for the extra token (step 4)", _FULL_FIRST),
     TimelineCase("three blocks, AMD seams", _THREE_AMD),
     TimelineCase("every mode: AMD, J, I, F", _EVERY_MODE),
     TimelineCase("renoise variant, eta 0", _EVERY_MODE, timeline.Sampling(3, 0.0, 2.0, "renoise")),

@@ -273,6 +273,25 @@ def test_a_batch_of_timelines_equals_each_run_alone():
     ]
 
 
+# ----------------------------------------------------------------------------- step 4: the extra token
+
+
+def test_each_unit_samples_one_token_more_where_the_model_has_room_and_keeps_its_own_frames():
+    s = spec(("walk", 4.8, 1), ("run", 2.0, 2), ("wave", 4.6, 3), modes=["AMD", "AMD"])  # 96 = max, 40, 92 frames
+    texts = texts_for(s)
+    calls: list = []
+    t = tl.generate_timeline(_recording(calls), SHAPE, SAMPLING, s, texts)
+    assert [calls[k * SAMPLING.steps][0] for k in range(len(t.units))] == [96, 44, 96]  # no room past max_frames
+    assert [len(r) for r in t.raw] == [96, 40, 92] and len(t.clip) == 228
+    # unit 1 kept the first 40 frames of a 44-frame pass, which differ from a pass of exactly 40 frames
+    motion, mask, tp, tc = tl.conditioning(s, t.units, 1, t.raw[0], None, texts, SHAPE)
+    longer, exact = (
+        tl._run_passes(timeline_toy_denoiser, [tl._Pass(n, 2, 1, motion, mask, tp, tc)], SHAPE, SAMPLING, None)[0]
+        for n in (44, 40)
+    )
+    assert np.array_equal(longer[:40], t.raw[1]) and not np.allclose(exact, t.raw[1])
+
+
 # ----------------------------------------------------------------------------- music
 
 
@@ -298,7 +317,9 @@ def test_every_pass_gets_the_music_of_its_own_clip_frames_and_none_past_the_trac
     la = min(t.units[1].frames, tl.f_context(SHAPE))
     lb = min(t.units[2].frames, tl.f_context(SHAPE))
     # the unit passes in order, then F's pass at the seam before unit 2 (Python assembles after sampling)
-    want = [(u.frames, starts[k]) for k, u in enumerate(t.units)] + [(la + lb, starts[2] - la)]
+    want = [(tl.sampled_frames(u.frames, SHAPE), starts[k]) for k, u in enumerate(t.units)] + [
+        (la + lb, starts[2] - la)
+    ]
     per_pass = [calls[k * SAMPLING.steps] for k in range(len(calls) // SAMPLING.steps)]
     assert len(per_pass) == len(want)
     for (frames, start), (length, got, mask) in zip(want, per_pass, strict=True):

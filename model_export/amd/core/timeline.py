@@ -29,17 +29,22 @@ P = prev_frames, max_frames, frames_per_token, D = n_features (263). Sampling: s
      is a take split in two, both halves captioned alike).
    - mode "AMD": the last min(frames, P) frames of unit u-1's RAW segment (step 4), mask 1; text_prev = the
      embedding of the prompt of block first-1 (the last block of unit u-1).
-   text_cur = the embedding of the unit's text; length = frames.
+   text_cur = the embedding of the unit's text; length = the frames the pass samples (step 4).
    Music (every pass, also F's in step 5): signal = amd.core.music.music_signal(spec["music"]) (the beat signal
    of the whole track, amd.core.beats.music_beat_signal(beats, onset / Q, len(onset), downbeats)); a pass over
    clip frames [a, a + L) gets music = its channels on those frames (L, 4) and music_mask = its mask there (L,)
    (`music_window`): frames at or past len(onset) get zeros and mask 0, and without "music" (or with fewer than
-   2 beats) every pass gets zeros and mask 0, exactly what the model saw before music existed. Unit u covers
-   [start_u, start_u + frames) (step 5); the previous-motion frames carry no music (the denoiser has no music
-   input for them).
-4. Raw segments. raw_u = sampler.sample(model, (frames, D), steps, eta, w, seed, segment, variant) with the
-   unit's conditioning: one (frames, D) float64 array per unit. Units are sampled in order; only an AMD unit
-   depends on its predecessor (through its raw segment, never through the assembled clip). The model is the
+   2 beats) every pass gets zeros and mask 0, exactly what the model saw before music existed. Unit u's pass
+   covers [start_u, start_u + n) (steps 4, 5); the previous-motion frames carry no music (the denoiser has no
+   music input for them).
+4. Raw segments. n = sampled_frames(frames) = frames + frames_per_token when that is <= max_frames, else
+   frames; raw_u = sampler.sample(model, (n, D), steps, eta, w, seed, segment, variant)[:frames] with the
+   unit's conditioning and length = n: one (frames, D) float64 array per unit. The extra token is sampled and
+   dropped because a segment's last token has no right neighbour in the output head (its frames get half the
+   overlap-add): kept, the last frames' jerk doubled (0.080 / 0.111 m/frame^3 on the last two against 0.051
+   inside, shipped model 2d0f88945ca3, 18 single 4 s clips); sampled and dropped, 0.036 / 0.054. Units are
+   sampled in order; only an AMD unit depends on its predecessor (through its raw segment, never through the
+   assembled clip). The model is the
    exported step (amd.generate.ort_denoiser): inputs cast to float32 (music and music_mask included), t as
    int64, outputs (x0_uncond, x0_cond) widened back to float64 by the sampler.
 5. Assembly (`assemble_start`, `apply_seam`, `f_pass_item`). clip = raw_0, then raw_1, ... concatenated;
@@ -334,6 +339,12 @@ def f_context(shape: ModelShape) -> int:
 # ----------------------------------------------------------------------------- sampling
 
 
+def sampled_frames(frames: int, shape: ModelShape) -> int:
+    """Step 4: a unit's pass samples one token past its frames where the model has room, and keeps `frames`."""
+    more = frames + shape.frames_per_token
+    return more if more <= shape.max_frames else frames
+
+
 def _right_aligned(frames: np.ndarray | None, p: int, d: int) -> tuple[np.ndarray, np.ndarray]:
     motion, mask = np.zeros((p, d)), np.zeros(p)
     if frames is not None and len(frames) and p:
@@ -566,14 +577,15 @@ def generate_timelines(
             before = raws[j][u - 1] if u > 0 else None
             motion, mask, tp, tc = conditioning(specs[j], plans[j], u, before, prev_arrays[j], texts, shape)
             unit = plans[j][u]
-            channels, music_mask = music_window(signals[j], unit_starts(plans[j])[u], unit.frames)
-            items.append(_Pass(unit.frames, unit.seed, unit.segment, motion, mask, tp, tc, music=channels,
+            n_sampled = sampled_frames(unit.frames, shape)
+            channels, music_mask = music_window(signals[j], unit_starts(plans[j])[u], n_sampled)
+            items.append(_Pass(n_sampled, unit.seed, unit.segment, motion, mask, tp, tc, music=channels,
                                music_mask=music_mask))  # fmt: skip
         t0 = clock()
         outs = _run_passes(denoise, items, shape, sampling, on_step)
         dt = clock() - t0
         for j, out in zip(todo, outs, strict=True):
-            raws[j][u] = out
+            raws[j][u] = out[: plans[j][u].frames]
             seconds[j].append(dt)
         if on_pass is not None:
             blocks = [[plans[j][u].first, plans[j][u].last] for j in todo]

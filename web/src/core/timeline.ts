@@ -263,6 +263,12 @@ export function fContext(shape: ModelShape): number {
 
 // ----------------------------------------------------------------------------- sampling
 
+/** Step 4: a unit's pass samples one token past its frames where the model has room, and keeps `frames`. */
+export function sampledFrames(frames: number, shape: ModelShape): number {
+  const more = frames + shape.framesPerToken;
+  return more <= shape.maxFrames ? more : frames;
+}
+
 /** The last min(n, p) frames of `frames` (n × d) right-aligned in p rows, and their mask. */
 function rightAligned(frames: Float64Array | null, p: number, d: number): [Float64Array, Float64Array] {
   const motion = new Float64Array(p * d);
@@ -309,13 +315,14 @@ export function conditioning(
     textPrev = embedding(texts, blocks[unit.first - 1].prompt);
   }
   const [prevMotion, prevMask] = rightAligned(source, shape.prevFrames, shape.nFeatures);
-  const window = musicWindow(music, unitStarts(units)[u], unit.frames);
+  const n = sampledFrames(unit.frames, shape);
+  const window = musicWindow(music, unitStarts(units)[u], n);
   return {
     prevMotion,
     prevMask,
     textPrev,
     textCur,
-    length: unit.frames,
+    length: n,
     music: window.music,
     musicMask: window.mask,
   };
@@ -566,14 +573,14 @@ export async function generateTimeline(
       const t0 = clock();
       const out = await runPass(
         denoise,
-        { frames: unit.frames, seed: unit.seed, segment: unit.segment, cond },
+        { frames: cond.length, seed: unit.seed, segment: unit.segment, cond },
         shape,
         sampling,
         options.onStep && ((i) => options.onStep?.({ kind: 'unit', unit: u, block: unit.first, step: i })),
       );
       dt = clock() - t0;
       seconds.push(dt);
-      raw.push(out);
+      raw.push(out.slice(0, unit.frames * d));
     }
     clip.set(raw[u], starts[u] * d);
     if (u === 0 && prev !== null) blendOntoPrev(clip, prev, d);
