@@ -17,8 +17,9 @@ from .core import noise, sampler, timeline
 from .core.beats import write_beat_vectors
 from .core.features import canonicalize, features_to_joints, joints_to_features
 from .core.music import music_limits, write_music_vectors
+from .core.planting import plant_feet
 from .core.rotation import rotate_y
-from .core.skeleton import PARENTS, Skeleton
+from .core.skeleton import FEATURE_SLICES, PARENTS, Skeleton
 from .data.prepare import load_prepared, prepared_dir
 from .io_vectors import write_bvh_import_vectors
 
@@ -56,7 +57,17 @@ def synthetic_turning_walk(skeleton: Skeleton, n: int = 80, turn: float = 0.05) 
 def _case(name: str, features: np.ndarray) -> dict:
     f = np.round(np.asarray(features, dtype=np.float64), 6)
     joints = np.round(features_to_joints(f), 7)
-    return {"name": name, "n_frames": len(f), "features": f.tolist(), "joints": joints.tolist()}
+    planted = np.round(plant_feet(f), 9)
+    return {"name": name, "n_frames": len(f), "features": f.tolist(), "joints": joints.tolist(),
+            "planted": planted.tolist()}  # fmt: skip
+
+
+def _graded_contacts(features: np.ndarray) -> np.ndarray:
+    """The same features with contact values between and beyond 0 and 1, as a denoiser emits them."""
+    f = np.array(features, dtype=np.float64)
+    t, k = np.meshgrid(np.arange(len(f)), np.arange(4), indexing="ij")
+    f[:, slice(*FEATURE_SLICES["foot_contact"])] = np.round(0.75 * np.sin(0.3 * t + 1.1 * k) + 0.5, 3)
+    return f
 
 
 def _noise_doc() -> dict:
@@ -683,6 +694,7 @@ def write_vectors(out: Path) -> list[Path]:
         take = min((t for t in index["takes"] if t["id"].startswith(want)), key=lambda t: t["id"])
         a, _ = take["feature_range"]
         cases.append(_case(take["id"], features[a : a + REAL_CASE_FRAMES]))
+    cases.append(_case(f"{cases[1]['name']}, graded contacts", _graded_contacts(np.asarray(cases[1]["features"]))))
     skel_path = out / "skeleton.json"
     skeleton.save(skel_path)
     f2j = out / "features_to_joints.json"

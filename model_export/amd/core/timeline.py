@@ -74,7 +74,8 @@ P = prev_frames, max_frames, frames_per_token, D = n_features (263). Sampling: s
 7. seam_interpolate(a, b, n)[k] = (1 - s_k) a + s_k b with s_k = (k + 1) / (n + 1), k = 0..n-1.
 8. Segments: block i covers clip frames [sum of frames_j for j < i, + frames_i) (end exclusive), also inside
    a J unit. The clip is T = sum frames_i frames.
-9. Features and joints (`to_features`): features = clip * std + mean (float64), joints =
+9. Features and joints (`to_features`): features = amd.core.planting.plant_feet(clip * std + mean) (float64;
+   the root's path moved so that the feet in predicted contact do not slide), joints =
    amd.core.features.features_to_joints(features) on the whole clip at once.
 
 Partial regeneration (`reusable_units`). Given the earlier Timeline of the same model and sampling and a new
@@ -107,6 +108,7 @@ import numpy as np
 
 from .beats import N_CHANNELS, BeatSignal
 from .music import music_signal, music_window, same_signal
+from .planting import plant_feet
 from .sampler import DEFAULT_ETA, DEFAULT_STEPS, DEFAULT_VARIANT, DEFAULT_W, OnStep, Variant, sample_batch
 from .skeleton import FPS, N_FEATURES
 
@@ -659,12 +661,14 @@ def generate_timeline(
 
 
 def to_features(clip: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarray:
-    """Step 9: normalised clip -> 263-d features (float64)."""
-    return np.asarray(clip, dtype=np.float64) * np.asarray(std, dtype=np.float64) + np.asarray(mean, dtype=np.float64)
+    """Step 9: normalised clip -> 263-d features (float64), feet planted."""
+    std64, mean64 = np.asarray(std, dtype=np.float64), np.asarray(mean, dtype=np.float64)
+    return plant_feet(np.asarray(clip, dtype=np.float64) * std64 + mean64)
 
 
 def normalise(features: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarray:
-    """The inverse of to_features, for a user's previous motion (un-normalised features, e.g. an imported BVH)."""
+    """Features -> the model's normalised space (to_features without planting, inverted), for a user's previous
+    motion (un-normalised features, e.g. an imported BVH)."""
     return (np.asarray(features, dtype=np.float64) - np.asarray(mean, dtype=np.float64)) / np.asarray(
         std, dtype=np.float64
     )

@@ -20,8 +20,10 @@
  * signal differs.
  */
 import type { BeatSignal } from './beats';
+import { plantFeet } from './planting';
 import { musicSignal, musicWindow, sameSignal, type SpecMusic } from './music';
 import { sample, type ModelOutput, type OnStep, type Variant } from './sampler';
+import type { Skeleton } from './skeleton';
 
 export const FPS = 20;
 export const MODES = ['AMD', 'J', 'I', 'F'] as const;
@@ -651,19 +653,23 @@ function sameSampling(a: Sampling, b: Sampling): boolean {
   return a.steps === b.steps && a.eta === b.eta && a.w === b.w && a.variant === b.variant;
 }
 
-/** Step 9: normalised clip -> 263-d features (float64). */
+/** Step 9: normalised clip -> 263-d features (float64), feet planted (plantFeet). */
 export function toFeatures(
   clip: Float64Array,
   mean: ArrayLike<number>,
   std: ArrayLike<number>,
+  skeleton: Skeleton,
 ): Float64Array {
   const d = mean.length;
   const out = new Float64Array(clip.length);
   for (let k = 0; k < clip.length; k++) out[k] = clip[k] * std[k % d] + mean[k % d];
-  return out;
+  return plantFeet(out, clip.length / d, skeleton);
 }
 
-/** The inverse of toFeatures, for a user's previous motion (un-normalised features, e.g. an imported BVH). */
+/**
+ * Features -> the model's normalised space (toFeatures without planting, inverted), for a user's previous
+ * motion (un-normalised features, e.g. an imported BVH).
+ */
 export function normalise(
   features: ArrayLike<number>,
   mean: ArrayLike<number>,

@@ -71,7 +71,7 @@ function clipOf(
   spec: TimelineSpec,
   lastBlock: number,
 ): Clip {
-  const features = toFeatures(normalised, models.stats.mean, models.stats.std);
+  const features = toFeatures(normalised, models.stats.mean, models.stats.std, models.skeleton);
   const joints = featuresToJoints(features, frames, models.skeleton);
   const segments: Clip['segments'] = [];
   let start = 0;

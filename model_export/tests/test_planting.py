@@ -1,0 +1,69 @@
+"""plant_feet (amd.core.planting): the root moved so that feet in predicted contact stop sliding."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+from amd.core.features import features_to_joints, joints_to_features
+from amd.core.planting import FOOT_PLANT_EMA, plant_feet
+from amd.core.rotation import rotate_y
+from amd.core.skeleton import FEATURE_SLICES, FOOT_JOINTS, Skeleton
+from amd.eval.metrics import foot_skate_ratio
+from amd.vectors import synthetic_turning_walk
+
+SKELETON = Skeleton.from_json(json.loads((Path(__file__).resolve().parents[2] / "testdata/skeleton.json").read_text()))
+FC = slice(*FEATURE_SLICES["foot_contact"])
+
+
+def standing_glide(frames: int = 30, step: float = 0.05) -> np.ndarray:
+    """One pose of the synthetic walk held still while the root glides `step` m a frame along +Z: pure skating."""
+    f = np.repeat(joints_to_features(synthetic_turning_walk(SKELETON))[:1], frames, axis=0)
+    f[:, 0], f[:, 1], f[:, 2] = 0.0, 0.0, step
+    f[:, FC] = 0.0
+    return f
+
+
+def walk_with_graded_contacts() -> np.ndarray:
+    f = joints_to_features(synthetic_turning_walk(SKELETON))
+    t, k = np.meshgrid(np.arange(len(f)), np.arange(4), indexing="ij")
+    f[:, FC] = 0.75 * np.sin(0.3 * t + 1.1 * k) + 0.5  # between and beyond 0 and 1, as a denoiser emits them
+    return f
+
+
+def test_no_contact_changes_nothing():
+    f = standing_glide()
+    assert np.array_equal(plant_feet(f), f)
+
+
+def test_a_foot_in_contact_stops_sliding_at_the_running_mean_rate():
+    f = standing_glide()
+    f[:, FC.start + 1] = 1.0  # l_foot in contact throughout
+    before, after = features_to_joints(f), features_to_joints(plant_feet(f))
+    slide = np.linalg.norm(np.diff(after[:, FOOT_JOINTS[1], [0, 2]], axis=0), axis=-1)
+    # pull = -step every frame, so the running mean leaves step (1 - EMA)^(t+1) of the glide
+    assert np.allclose(slide, 0.05 * (1 - FOOT_PLANT_EMA) ** np.arange(1, len(slide) + 1))
+    assert foot_skate_ratio(before) == 1.0 and foot_skate_ratio(after) < 0.1
+    # heights and the pose are as generated: only the root's horizontal path moved
+    assert np.array_equal(after[..., 1], before[..., 1])
+    assert np.allclose(after - after[:, :1], before - before[:, :1])
+    # a foot half in contact is pulled back half
+    f[:, FC.start + 1] = 0.5
+    half = np.linalg.norm(np.diff(features_to_joints(plant_feet(f))[:, FOOT_JOINTS[1], [0, 2]], axis=0), axis=-1)
+    assert np.allclose(half[-5:], 0.025)
+
+
+def test_local_velocities_move_with_the_root_and_a_prefix_stays_a_prefix():
+    f = walk_with_graded_contacts()
+    planted = plant_feet(f)
+    before, after = features_to_joints(f), features_to_joints(planted)
+    # each joint's extra displacement t -> t+1 in the world, seen from the root frame of t, is what local_vel gained
+    phi = np.concatenate([[0.0], 2 * np.cumsum(f[:-1, 0])])
+    extra = rotate_y(np.diff(after, axis=0) - np.diff(before, axis=0), phi[:-1, None])
+    lv = slice(*FEATURE_SLICES["local_vel"])
+    gained = (planted[:-1, lv] - f[:-1, lv]).reshape(len(f) - 1, -1, 3)
+    assert np.abs(gained).max() > 1e-3 and np.allclose(gained, extra, atol=1e-12)
+    assert np.array_equal(planted[-1], f[-1])
+    for n in (10, 40, len(f) - 1):
+        assert np.array_equal(features_to_joints(plant_feet(f[:n])), after[:n])
