@@ -1,4 +1,3 @@
-import { createHash } from 'node:crypto';
 import { describe, expect, it } from 'vitest';
 import {
   MODEL_FILE_NAMES,
@@ -8,14 +7,11 @@ import {
   type FetchProgress,
   type ModelsIndex,
 } from './modelFiles';
+import { fileServer as server, sriOf } from './fileServer.fixture';
 import { MemoryCache } from './memoryCache.fixture';
 import { GenerationError } from './types';
 
 const BASE = 'http://127.0.0.1:8000/';
-
-function sriOf(bytes: Uint8Array): string {
-  return `sha384-${createHash('sha384').update(bytes).digest('base64')}`;
-}
 
 // Distinct contents per file, sizes in the hundreds of kB so the stream arrives in several chunks.
 function files(): Record<string, Uint8Array> {
@@ -36,20 +32,6 @@ function indexFor(content: Record<string, Uint8Array>): ModelsIndex {
     entries[name] = { url, bytes: content[name].length, sha384: sriOf(content[name]) };
   }
   return parseModelsIndex({ version: 'v1', manifest: { version: 'v1' }, files: entries });
-}
-
-/** A server answering from `content` by file name, counting requests. */
-function server(content: Record<string, Uint8Array>, status: Record<string, number> = {}) {
-  const requests: string[] = [];
-  const fetchFn = ((input: string | URL) => {
-    const url = String(input);
-    requests.push(url);
-    const name = url.split('/').pop() ?? '';
-    const code = status[name] ?? 200;
-    if (code !== 200) return Promise.resolve(new Response('not found', { status: code }));
-    return Promise.resolve(new Response(content[name] as Uint8Array<ArrayBuffer>, { status: 200 }));
-  }) as typeof fetch;
-  return { fetchFn, requests };
 }
 
 async function failure(p: Promise<unknown>): Promise<GenerationError> {

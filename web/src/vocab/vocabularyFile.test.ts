@@ -1,6 +1,6 @@
-import { createHash } from 'node:crypto';
 import { describe, expect, it } from 'vitest';
 import { fetchModelFiles, MODEL_FILE_NAMES, parseModelsIndex } from '../gen/modelFiles';
+import { fileServer as server, sriOf } from '../gen/fileServer.fixture';
 import { MemoryCache } from '../gen/memoryCache.fixture';
 import { GenerationError } from '../gen/types';
 
@@ -8,10 +8,7 @@ import { GenerationError } from '../gen/types';
 // checked and cached like them; an older export without it still loads.
 const BASE = 'http://127.0.0.1:8000/';
 const VOCAB = 'vocabulary.json';
-
-function sriOf(bytes: Uint8Array): string {
-  return `sha384-${createHash('sha384').update(bytes).digest('base64')}`;
-}
+const VOCAB_URL = `${BASE}models/v1/${VOCAB}`;
 
 function content(withVocabulary: boolean): Record<string, Uint8Array> {
   const names: string[] = [...MODEL_FILE_NAMES, ...(withVocabulary ? [VOCAB] : [])];
@@ -25,18 +22,6 @@ function indexOf(files: Record<string, Uint8Array>) {
   return parseModelsIndex({ version: 'v1', manifest: {}, files: entries });
 }
 
-function server(files: Record<string, Uint8Array>) {
-  const requests: string[] = [];
-  const fetchFn = (url: string): Promise<Response> => {
-    requests.push(url.split('/').pop() ?? '');
-    const b = files[url.split('/').pop() ?? ''] as Uint8Array | undefined;
-    return Promise.resolve(
-      b === undefined ? new Response('', { status: 404 }) : new Response(b as Uint8Array<ArrayBuffer>),
-    );
-  };
-  return { fetchFn, requests };
-}
-
 describe('vocabulary.json with the model files', () => {
   it('is fetched, checked and cached when listed, and read from the cache on the next load', async () => {
     const files = content(true);
@@ -45,7 +30,7 @@ describe('vocabulary.json with the model files', () => {
     const first = server(files);
     const got = await fetchModelFiles(index, { base: BASE, cache, fetchFn: first.fetchFn });
     expect(got[VOCAB]).toEqual(files[VOCAB]);
-    expect(first.requests).toContain(VOCAB);
+    expect(first.requests).toContain(VOCAB_URL);
     // Kept, not pruned as another version's entry: the next load reads it from the cache.
     const again = server(files);
     const cached = await fetchModelFiles(index, { base: BASE, cache, fetchFn: again.fetchFn });
@@ -72,7 +57,7 @@ describe('vocabulary.json with the model files', () => {
     const { fetchFn, requests } = server(files);
     const got = await fetchModelFiles(indexOf(files), { base: BASE, cache: null, fetchFn });
     expect(got[VOCAB]).toBeUndefined();
-    expect(requests).not.toContain(VOCAB);
+    expect(requests).not.toContain(VOCAB_URL);
   });
 
   it('a listed entry of the wrong form is refused like any other file', () => {
