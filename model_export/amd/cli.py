@@ -169,7 +169,9 @@ def main(argv: list[str] | None = None) -> int:
     sq.add_argument(
         "--vocabulary-limit", type=int, default=128, help="held-out phrasings generated for the vocabulary section"
     )
-    sq.add_argument("--parent", default=None, help="metrics.json of the model this one was fine-tuned from, to compare")
+    sq.add_argument(
+        "--previous", default=None, help="metrics.json of the model this one replaces or was fine-tuned from"
+    )
     sq.add_argument("--backend", choices=("auto", "ort", "torch"), default="auto", help="denoiser (default auto)")
     sq.add_argument("--threads", type=int, default=2, help="threads / sessions (default 2)")
     sq.add_argument("--checkpoint", default=None, help="training folder of the model, for --backend torch")

@@ -113,15 +113,15 @@ def test_the_headline_figures_go_into_the_models_manifest_and_its_files_stay_val
     assert ev["vocabulary"]["known_content_acc"] == result["vocabulary"]["content_accuracy"]["known"]
 
 
-def test_text_only_figures_are_compared_with_the_parent_models(first):
-    from amd.eval.evaluate import compare_to_parent
+def test_text_only_figures_are_compared_with_the_previous_models(first):
+    from amd.eval.evaluate import compare_to_previous
 
     result, _ = first
-    same = compare_to_parent(result, result)
+    same = compare_to_previous(result, result)
     assert same["of"] > 20 and same["overlapping"] == same["of"]
     moved = json.loads(json.dumps(result))
     moved["single"]["AMD"]["fid"] = {"mean": result["single"]["AMD"]["fid"]["mean"] + 100.0, "ci95": 0.0}
-    other = compare_to_parent(result, moved)
+    other = compare_to_previous(result, moved)
     assert other["overlapping"] == other["of"] - 1 and not other["figures"]["single"]["AMD"]["fid"]["overlap"]
 
 

@@ -29,8 +29,8 @@ median of the training takes (as `amd train` reports it).
 Sections beside issue 3's tables: `vocabulary` (issue 8, amd.eval.vocabulary_eval: the badge's ROC-AUC and
 precision / recall, content accuracy of generated held-out phrasings), `dance` (issue 7, amd.eval.dance: Beat
 Align Score with the music slot against its masked and random controls; FID and diversity of dance) when the test
-split has dance, and `parent` (given --parent, the metrics.json of the model this one was fine-tuned from:
-whether each text-only figure's 95 % interval overlaps the parent's).
+split has dance, and `previous` (given --previous, the metrics.json of the model this one replaces or was
+fine-tuned from: whether each text-only figure's 95 % interval overlaps that model's).
 
 Writes results/metrics.json and results/metrics.md (what it prints), and the headline figures into the evaluated
 model's manifest.json as "evaluation" (`record_evaluation`; the version hash does not cover the manifest's other
@@ -413,7 +413,7 @@ def evaluate(
     embedding_cache: str = "",
     log: Callable[[str], None] | None = None,
     evaluator_dir: str | Path | None = None,
-    parent: str | Path | None = None,
+    previous: str | Path | None = None,
 ) -> dict:
     """Run the whole evaluation; writes metrics.json and metrics.md into `out` and returns the JSON."""
     t_start, cpu_start = time.perf_counter(), time.process_time()
@@ -558,8 +558,8 @@ def evaluate(
             proto.seed,
             say,
         )
-    if parent:
-        result["parent"] = compare_to_parent(result, json.loads(Path(parent).read_text()))
+    if previous:
+        result["previous"] = compare_to_previous(result, json.loads(Path(previous).read_text()))
     seconds = time.perf_counter() - t_start
     timing = {
         "seconds": round(seconds, 1),
@@ -594,8 +594,8 @@ def has_dance(data: EvalData) -> bool:
 TEXT_ONLY_TABLES = ("single", "heldout_phrasings", "compound")
 
 
-def compare_to_parent(result: dict, parent: dict) -> dict[str, Any]:
-    """Each text-only figure of the generated rows against the parent model's: do the 95 % intervals overlap?"""
+def compare_to_previous(result: dict, previous: dict) -> dict[str, Any]:
+    """Each text-only figure of the generated rows against another model's: do the 95 % intervals overlap?"""
     figures: dict[str, dict[str, dict[str, Any]]] = {}
     overlap = total = 0
     for table in TEXT_ONLY_TABLES:
@@ -603,14 +603,14 @@ def compare_to_parent(result: dict, parent: dict) -> dict[str, Any]:
             if row == "GT":
                 continue
             for name, v in per.items():
-                p = parent.get(table, {}).get(row, {}).get(name)
+                p = previous.get(table, {}).get(row, {}).get(name)
                 if p is None:
                     continue
                 ok = abs(v["mean"] - p["mean"]) <= v["ci95"] + p["ci95"]
-                figures.setdefault(table, {}).setdefault(row, {})[name] = {"parent": p, "overlap": ok}
+                figures.setdefault(table, {}).setdefault(row, {})[name] = {"previous": p, "overlap": ok}
                 overlap, total = overlap + ok, total + 1
     return {
-        "model": parent.get("model", {}).get("version"),
+        "model": previous.get("model", {}).get("version"),
         "overlapping": overlap,
         "of": total,
         "figures": figures,
@@ -795,15 +795,15 @@ def render_markdown(result: dict, timing: dict, data: EvalData, cs: CompoundSet)
         from .dance import render as render_dance
 
         lines += [render_dance(result["dance"])]
-    if "parent" in result:
-        p = result["parent"]
+    if "previous" in result:
+        p = result["previous"]
         lines += [
-            f"## Text-only figures against the parent model ({p['model']})",
+            f"## Text-only figures against the previous model ({p['model']})",
             "",
-            f"{p['overlapping']} of {p['of']} generated-row figures have 95 % intervals overlapping the parent's; "
-            "the others:",
+            f"{p['overlapping']} of {p['of']} generated-row figures have 95 % intervals overlapping the previous "
+            "model's; the others:",
             "",
-            "| table | row | metric | this | parent |",
+            "| table | row | metric | this | previous |",
             "|---|---|---|---|---|",
         ]
         for table, rows in p["figures"].items():
@@ -811,7 +811,7 @@ def render_markdown(result: dict, timing: dict, data: EvalData, cs: CompoundSet)
                 for name, f in per.items():
                     if not f["overlap"]:
                         this = result[table][row][name]
-                        lines.append(f"| {table} | {row} | {name} | {_cell(this)} | {_cell(f['parent'])} |")
+                        lines.append(f"| {table} | {row} | {name} | {_cell(this)} | {_cell(f['previous'])} |")
         lines.append("")
     return "\n".join(lines)
 
@@ -837,7 +837,7 @@ def main_evaluate(args: Any) -> int:
         checkpoint=args.checkpoint,
         evaluator_config=args.evaluator_config,
         data_dir=args.data_dir,
-        parent=args.parent,
+        previous=args.previous,
     )
     return 0
 
