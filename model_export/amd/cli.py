@@ -61,7 +61,7 @@ def _export(args: argparse.Namespace) -> int:
     from .export import DEFAULT_OUT, export_model
     from .train import TRAIN_ROOT
 
-    checkpoint = Path(args.checkpoint) if args.checkpoint else TRAIN_ROOT / "shipped"
+    checkpoint = Path(args.checkpoint) if args.checkpoint else TRAIN_ROOT / "budget"
     path = export_model(checkpoint, Path(args.out) if args.out else DEFAULT_OUT)
     print(f"exported {path}")
     return 0
@@ -126,7 +126,9 @@ def main(argv: list[str] | None = None) -> int:
     sb.set_defaults(func=_bench_server)
 
     st = sub.add_parser("train", help="train the duration network and the denoiser (CPU, CUDA or torchrun DDP)")
-    st.add_argument("--config", default="shipped", help="a name in amd/configs/ or a .json path (default shipped)")
+    st.add_argument(
+        "--config", default="budget", help="a name in amd/configs/ or a .json path (default budget: the shipped model)"
+    )
     st.add_argument("--out", default=None, help="output folder (default .cache/train/<config name>/)")
     st.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
     st.add_argument("--max-minutes", type=float, default=None, help="stop cleanly with a checkpoint after M minutes")
@@ -134,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     st.set_defaults(func=_train)
 
     se = sub.add_parser("export", help="export a checkpoint to the content-addressed model folder (ONNX)")
-    se.add_argument("--checkpoint", default=None, help="training out folder (default .cache/train/shipped)")
+    se.add_argument("--checkpoint", default=None, help="training out folder (default .cache/train/budget)")
     se.add_argument("--out", default=None, help="models root (default models/)")
     se.set_defaults(func=_export)
 

@@ -33,7 +33,9 @@ def plant_feet(features: np.ndarray) -> np.ndarray:
     rotate_y(delta_t, -2 root_rot_vel_t) (the same step in the root frame of t), so the features stay one
     motion. The last row, whose step nothing integrates, is unchanged.
 
-    Measured on those 24 clips: foot skating 0.175 -> 0.051 (real 0.078), mean jerk 0.054 -> 0.056.
+    Measured on those 24 clips: foot skating 0.175 -> 0.051 (real 0.078), mean jerk 0.054 -> 0.056. `amd
+    evaluate` on that model (5 repeats, both with timeline step 4's extra token): single-segment foot skating
+    0.215 -> 0.117, content accuracy 0.769 -> 0.770, FID 0.082 -> 0.079.
     """
     f = np.array(features, dtype=np.float64)
     if f.ndim != 2 or f.shape[1] != N_FEATURES:

@@ -42,7 +42,9 @@ P = prev_frames, max_frames, frames_per_token, D = n_features (263). Sampling: s
    unit's conditioning and length = n: one (frames, D) float64 array per unit. The extra token is sampled and
    dropped because a segment's last token has no right neighbour in the output head (its frames get half the
    overlap-add): kept, the last frames' jerk doubled (0.080 / 0.111 m/frame^3 on the last two against 0.051
-   inside, shipped model 2d0f88945ca3, 18 single 4 s clips); sampled and dropped, 0.036 / 0.054. Units are
+   inside, model 2d0f88945ca3, 18 single 4 s clips); sampled and dropped, 0.036 / 0.054. `amd evaluate` on that
+   model (5 repeats against 20 before it): transition peak jerk 0.118 -> 0.085, AUJ 0.875 -> 0.823, but content
+   accuracy 0.812 -> 0.769 (single segments) and 0.707 -> 0.659 (held-out phrasings). Units are
    sampled in order; only an AMD unit depends on its predecessor (through its raw segment, never through the
    assembled clip). The model is the
    exported step (amd.generate.ort_denoiser): inputs cast to float32 (music and music_mask included), t as

@@ -27,12 +27,12 @@ length) are zeroed and their tokens left out of attention, so they change nothin
 
 The output head writes each current token's fpt frames and, with out_overlap = o > 0, o more on either side
 that add into its neighbours' (`_overlap_add`): without it every token boundary was a step in the recovered
-joints. The shipped model has o = 2 (configs/smooth.json holds the measurement).
+joints. The shipped model has o = 2 (configs/budget.json's notes hold the measurement).
 
 Only plain ops (Linear, LayerNorm, MatMul, Softmax, GELU via erf, Gather, Where), no fused attention kernel:
 the same graph exports to ONNX for onnxruntime-web (the tests export it and compare onnxruntime's output).
 
-Size (configs/shipped.json's notes hold the measurements): 192 wide, 4 layers, 4 frames per token, 40 previous
+Size (configs/budget.json's notes hold the measurements): 192 wide, 4 layers, 4 frames per token, 40 previous
 frames = 63 tokens and 0.56 GFLOP per guided step at 196 frames (0.60 with the overlapping head,
 `forward_flops`), ~100 training samples/s on two cores. The WASM budget binds, not training: <= 0.8 GFLOP for
 10 DDIM steps, ~0.4 for 20 (FACTS.md section 12).
