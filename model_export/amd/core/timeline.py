@@ -44,11 +44,10 @@ P = prev_frames, max_frames, frames_per_token, D = n_features (263). Sampling: s
    overlap-add): kept, the last frames' jerk doubled (0.080 / 0.111 m/frame^3 on the last two against 0.051
    inside, model 2d0f88945ca3, 18 single 4 s clips); sampled and dropped, 0.036 / 0.054. `amd evaluate` on that
    model (5 repeats against 20 before it): transition peak jerk 0.118 -> 0.085, AUJ 0.875 -> 0.823, but content
-   accuracy 0.812 -> 0.769 (single segments) and 0.707 -> 0.659 (held-out phrasings). Units are
-   sampled in order; only an AMD unit depends on its predecessor (through its raw segment, never through the
-   assembled clip). The model is the
-   exported step (amd.generate.ort_denoiser): inputs cast to float32 (music and music_mask included), t as
-   int64, outputs (x0_uncond, x0_cond) widened back to float64 by the sampler.
+   accuracy 0.812 -> 0.769 (single segments) and 0.707 -> 0.659 (held-out phrasings). Units are sampled in
+   order; only an AMD unit depends on its predecessor (through its raw segment, never through the assembled
+   clip). The model is the exported step (amd.generate.ort_denoiser): inputs cast to float32 (music and
+   music_mask included), t as int64, outputs (x0_uncond, x0_cond) widened back to float64 by the sampler.
 5. Assembly (`assemble_start`, `apply_seam`, `f_pass_item`). clip = raw_0, then raw_1, ... concatenated;
    start_u = the clip frame where unit u starts. Then, before anything else, if there is a user previous
    motion: clip[0:H] = seam_blend(prev, clip[0:H]). Then the seams in order u = 1, 2, ... (each sees the result
