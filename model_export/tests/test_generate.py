@@ -16,7 +16,7 @@ from amd.cli import main as cli_main
 from amd.core.beats import click_track
 from amd.core.features import features_to_joints
 from amd.core.music import analysis_of_track, spec_music_from_analysis
-from amd.core.timeline import Conditioning, generate_timeline
+from amd.core.timeline import Conditioning, generate_timeline, to_features
 from amd.eval.metrics import foot_skate_ratio, jerk_curve, transition_jerk, transition_window
 from amd.export import guided_step_module
 from amd.generate import (
@@ -137,7 +137,7 @@ def test_music_changes_the_clip_and_a_spec_without_music_is_the_clip_of_before(m
     strings = [WALK, WAVE, f"{WALK}, then {WAVE}"]
     texts = dict(zip(strings, models.text.encode(strings), strict=True))
     before = generate_timeline(_without_music(models.denoise()), models.shape, models.sampling, spec, texts)
-    assert plain["features"] == np.round(before.clip * models.std + models.mean, 6).tolist()  # bit for bit
+    assert plain["features"] == np.round(to_features(before.clip, models.mean, models.std), 6).tolist()  # bit for bit
     music = _click_music(4.4)
     danced = generate_clip(models, {**spec, "music": music})
     moved = np.abs(np.asarray(danced["joints"]) - np.asarray(plain["joints"])).max()
