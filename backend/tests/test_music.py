@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import select
 import socket
 import subprocess
@@ -326,11 +327,17 @@ def _stream(port: int, headers: str, body_chunks, max_bytes: int) -> tuple[str, 
         except (BrokenPipeError, ConnectionResetError):
             pass
         s.settimeout(30)
-        try:
-            reply = s.recv(65536).decode("latin-1")
+        data = b""
+        try:  # the head and the body may come in separate segments: read until the body is whole or it closes
+            while chunk := s.recv(65536):
+                data += chunk
+                head, sep, body = data.partition(b"\r\n\r\n")
+                length = re.search(rb"(?im)^content-length: *(\d+)", head)
+                if sep and length and len(body) >= int(length.group(1)):
+                    break
         except ConnectionResetError:
-            reply = ""
-    return reply, sent
+            pass
+    return data.decode("latin-1"), sent
 
 
 @pytest.mark.slow
