@@ -184,10 +184,14 @@ def test_L7_overload_gets_only_200_or_503_with_retry_after_and_health_stays_fast
     # one untimed request first: a cold first generate would halve the measured throughput, and an
     # arrival rate of "3x" that then stays below the real capacity never fills the queue
     assert gen_server.request("POST", "/api/generate", body, JSON, timeout_s=60)[0] == 200
-    t0 = time.perf_counter()
+    took = []
     for _ in range(3):
+        t0 = time.perf_counter()
         assert gen_server.request("POST", "/api/generate", body, JSON, timeout_s=60)[0] == 200
-    throughput = _workers() * 3 / (time.perf_counter() - t0)  # P workers at the sequential rate
+        took.append(time.perf_counter() - t0)
+    # P workers at the fastest sequential rate: one slow request (a busy moment) must not set the rate below
+    # the real capacity, where the queue never fills (a CI run saw no 503 at all)
+    throughput = _workers() / min(took)
     out = open_loop(gen_server.port, body, rate=3 * throughput, max_s=10, max_requests=5000)
     printed = capsys.readouterr().out
     with capsys.disabled():
