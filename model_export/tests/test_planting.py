@@ -11,7 +11,7 @@ from amd.core.planting import FOOT_PLANT_EMA, plant_feet
 from amd.core.rotation import rotate_y
 from amd.core.skeleton import FEATURE_SLICES, FOOT_JOINTS, Skeleton
 from amd.eval.metrics import foot_skate_ratio
-from amd.vectors import synthetic_turning_walk
+from amd.vectors import _graded_contacts, synthetic_turning_walk
 
 SKELETON = Skeleton.from_json(json.loads((Path(__file__).resolve().parents[2] / "testdata/skeleton.json").read_text()))
 FC = slice(*FEATURE_SLICES["foot_contact"])
@@ -26,10 +26,8 @@ def standing_glide(frames: int = 30, step: float = 0.05) -> np.ndarray:
 
 
 def walk_with_graded_contacts() -> np.ndarray:
-    f = joints_to_features(synthetic_turning_walk(SKELETON))
-    t, k = np.meshgrid(np.arange(len(f)), np.arange(4), indexing="ij")
-    f[:, FC] = 0.75 * np.sin(0.3 * t + 1.1 * k) + 0.5  # between and beyond 0 and 1, as a denoiser emits them
-    return f
+    """The synthetic walk with the vectors' graded contacts (between and beyond 0 and 1, as a denoiser emits)."""
+    return _graded_contacts(joints_to_features(synthetic_turning_walk(SKELETON)))
 
 
 def test_no_contact_changes_nothing():
