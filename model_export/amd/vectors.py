@@ -244,6 +244,7 @@ _EVERY_MODE = _toy_spec(
 )
 _THREE_AMD = _toy_spec([("walk", 2.0, 1), ("run", 2.2, 2), ("stop", 2.4, 3)], ["AMD", "AMD"])
 _TWO = _toy_spec([("walk", 2.0, 5), ("run", 2.0, 6)], ["AMD"])
+_FOUR_AMD = _toy_spec([("walk", 2.0, 1), ("run", 2.2, 2), ("stop", 2.4, 3), ("wave", 2.0, 4)], ["AMD"] * 3)
 _FULL_FIRST = _toy_spec([("walk", 4.8, 3), ("run", 2.0, 4)], ["AMD"])  # 96 frames = TIMELINE_TOY_SHAPE.max_frames
 _RESEEDED = {**_EVERY_MODE, "blocks": [dict(b) for b in _EVERY_MODE["blocks"]]}
 _RESEEDED["blocks"][3]["seed"] = 99
@@ -288,6 +289,8 @@ TIMELINE_CASES = (
     TimelineCase("user previous motion (5 frames < P), then I", {**_TWO, "modes": ["I"]}, prev_frames=5),
     TimelineCase("partial: block 4's seed changed after every mode", _RESEEDED, previous="every mode: AMD, J, I, F"),
     TimelineCase("partial: from block 3, same spec", _THREE_AMD, previous="three blocks, AMD seams", from_block=2),
+    TimelineCase("partial: a block appended: the former last unit sampled again (step 4)", _FOUR_AMD,
+                 previous="three blocks, AMD seams"),  # fmt: skip
     TimelineCase("music: every mode, the track ends before the clip", _WITH_MUSIC),
     TimelineCase("music: user previous motion (12 frames), then I", {**_TWO, "modes": ["I"], "music": _MUSIC},
                  prev_frames=12),

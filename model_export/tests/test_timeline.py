@@ -276,13 +276,14 @@ def test_a_batch_of_timelines_equals_each_run_alone():
 # ----------------------------------------------------------------------------- step 4: the extra token
 
 
-def test_each_unit_samples_one_token_more_where_the_model_has_room_and_keeps_its_own_frames():
-    s = spec(("walk", 4.8, 1), ("run", 2.0, 2), ("wave", 4.6, 3), modes=["AMD", "AMD"])  # 96 = max, 40, 92 frames
+def test_each_unit_but_the_last_samples_one_token_more_where_the_model_has_room_and_keeps_its_own_frames():
+    s = spec(("walk", 4.8, 1), ("run", 2.0, 2), ("wave", 4.6, 3), ("sit", 2.0, 4), modes=["AMD"] * 3)
     texts = texts_for(s)
     calls: list = []
     t = tl.generate_timeline(_recording(calls), SHAPE, SAMPLING, s, texts)
-    assert [calls[k * SAMPLING.steps][0] for k in range(len(t.units))] == [96, 44, 96]  # no room past max_frames
-    assert [len(r) for r in t.raw] == [96, 40, 92] and len(t.clip) == 228
+    # 96 = max_frames: no room; 40 and 92 frames: one token more; the last unit: its own 40 frames
+    assert [calls[k * SAMPLING.steps][0] for k in range(len(t.units))] == [96, 44, 96, 40]
+    assert [len(r) for r in t.raw] == [96, 40, 92, 40] and len(t.clip) == 268
     # unit 1 kept the first 40 frames of a 44-frame pass, which differ from a pass of exactly 40 frames
     motion, mask, tp, tc = tl.conditioning(s, t.units, 1, t.raw[0], None, texts, SHAPE)
     longer, exact = (
@@ -290,6 +291,19 @@ def test_each_unit_samples_one_token_more_where_the_model_has_room_and_keeps_its
         for n in (44, 40)
     )
     assert np.array_equal(longer[:40], t.raw[1]) and not np.allclose(exact, t.raw[1])
+
+
+def test_appending_or_removing_the_last_block_samples_the_unit_that_changes_lastness_again():
+    three = {**FIVE, "blocks": FIVE["blocks"][:3], "modes": FIVE["modes"][:2]}
+    four = {**FIVE, "blocks": FIVE["blocks"][:4], "modes": FIVE["modes"][:3]}
+    texts = texts_for(FIVE)
+    first = run(three, texts=texts)
+    appended = run(four, previous=first, texts=texts)
+    assert appended.reused == 2  # block 2 was last: sampled again with its extra token
+    assert np.array_equal(appended.clip, run(four, texts=texts).clip)
+    assert not np.array_equal(appended.raw[2], first.raw[2])
+    removed = run(three, previous=appended, texts=texts)
+    assert removed.reused == 2 and np.array_equal(removed.clip, first.clip)
 
 
 # ----------------------------------------------------------------------------- music
@@ -317,9 +331,9 @@ def test_every_pass_gets_the_music_of_its_own_clip_frames_and_none_past_the_trac
     la = min(t.units[1].frames, tl.f_context(SHAPE))
     lb = min(t.units[2].frames, tl.f_context(SHAPE))
     # the unit passes in order, then F's pass at the seam before unit 2 (Python assembles after sampling)
-    want = [(tl.sampled_frames(u.frames, SHAPE), starts[k]) for k, u in enumerate(t.units)] + [
-        (la + lb, starts[2] - la)
-    ]
+    last = len(t.units) - 1
+    want = [(tl.sampled_frames(u.frames, SHAPE, k == last), starts[k]) for k, u in enumerate(t.units)]
+    want.append((la + lb, starts[2] - la))
     per_pass = [calls[k * SAMPLING.steps] for k in range(len(calls) // SAMPLING.steps)]
     assert len(per_pass) == len(want)
     for (frames, start), (length, got, mask) in zip(want, per_pass, strict=True):

@@ -12,6 +12,10 @@ from .rotation import rotate_y
 from .skeleton import FEATURE_SLICES, FOOT_JOINTS, N_FEATURES, N_JOINTS
 
 FOOT_PLANT_EMA = 0.5  # weight of the newest step's correction in its running mean
+# A foot joint this low is on the floor whatever the contact channel says: contact 1 at or below FLOOR_FULL_M,
+# falling linearly to 0 at FLOOR_NONE_M (the foot-skating metric's own contact height, 5 cm).
+FLOOR_FULL_M = 0.02
+FLOOR_NONE_M = 0.05
 
 
 def plant_feet(features: np.ndarray) -> np.ndarray:
@@ -24,11 +28,15 @@ def plant_feet(features: np.ndarray) -> np.ndarray:
 
     For each step t -> t+1 (rows t < T-1), in the root frame of t+1 (that of root_lin_vel), each foot joint f
     (FOOT_JOINTS) moves by disp_f = step_t + ric_{t+1,f} - rotate_y(ric_{t,f}, 2 root_rot_vel_t), where step_t =
-    (lin_x_t, 0, lin_z_t): exactly what `features_to_joints` makes of it. With c_f = clip(contact_{t,f}, 0, 1),
-    the pull is -sum_f c_f disp_f / max(sum_f c_f, 1) in X and Z (a foot half in contact is pulled back half,
-    no contact no pull), and the correction delta_t = FOOT_PLANT_EMA pull_t + (1 - FOOT_PLANT_EMA) delta_{t-1}
-    (delta_{-1} = 0): a causal running mean, so the correction does not switch on and off from one frame to the
-    next (which raised the mean jerk 0.054 -> 0.063 m/frame^3), and rows up to t depend only on rows up to t+1
+    (lin_x_t, 0, lin_z_t): exactly what `features_to_joints` makes of it. The weight of foot f is
+    c_f = max(clip(contact_{t,f}, 0, 1), clip((FLOOR_NONE_M - y_f) / (FLOOR_NONE_M - FLOOR_FULL_M), 0, 1)) with
+    y_f = min(ric_{t,f,y}, ric_{t+1,f,y}), the foot's lower height over the step: the contact channel alone left
+    feet sliding on the floor where it said "lifted" (on 256 test prompts of model c395f5041d35: foot skating
+    0.123 -> 0.115, mean jerk 0.0410 -> 0.0408; real motion 0.086). The pull is -sum_f c_f disp_f /
+    max(sum_f c_f, 1) in X and Z (a foot half in contact is pulled back half, no contact no pull), and the
+    correction delta_t = FOOT_PLANT_EMA pull_t + (1 - FOOT_PLANT_EMA) delta_{t-1} (delta_{-1} = 0): a causal
+    running mean, so the correction does not switch on and off from one frame to the next (which raised the
+    mean jerk 0.054 -> 0.063 m/frame^3), and rows up to t depend only on rows up to t+1
     (a streamed prefix of the clip stays a prefix). root_lin_vel_t += delta_t; every joint's local_vel_t +=
     rotate_y(delta_t, -2 root_rot_vel_t) (the same step in the root frame of t), so the features stay one
     motion. The last row, whose step nothing integrates, is unchanged.
@@ -50,7 +58,9 @@ def plant_feet(features: np.ndarray) -> np.ndarray:
     step = np.zeros((t - 1, 3))
     step[:, 0], step[:, 2] = f[:-1, 1], f[:-1, 2]
     disp = step[:, None] + ric[1:, feet] - rotate_y(ric[:-1, feet], turn[:, None])  # (T-1, 4, 3)
-    c = np.clip(f[:-1, slice(*sl["foot_contact"])], 0.0, 1.0)
+    height = np.minimum(ric[:-1, feet, 1], ric[1:, feet, 1])
+    on_floor = np.clip((FLOOR_NONE_M - height) / (FLOOR_NONE_M - FLOOR_FULL_M), 0.0, 1.0)
+    c = np.maximum(np.clip(f[:-1, slice(*sl["foot_contact"])], 0.0, 1.0), on_floor)
     pull = -(c[..., None] * disp).sum(axis=1) / np.maximum(c.sum(axis=1), 1.0)[:, None]
     delta = np.zeros((t - 1, 3))
     run = np.zeros(3)

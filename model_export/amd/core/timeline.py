@@ -37,17 +37,19 @@ P = prev_frames, max_frames, frames_per_token, D = n_features (263). Sampling: s
    2 beats) every pass gets zeros and mask 0, exactly what the model saw before music existed. Unit u's pass
    covers [start_u, start_u + n) (steps 4, 5); the previous-motion frames carry no music (the denoiser has no
    music input for them).
-4. Raw segments. n = sampled_frames(frames) = frames + frames_per_token when that is <= max_frames, else
-   frames; raw_u = sampler.sample(model, (n, D), steps, eta, w, seed, segment, variant)[:frames] with the
-   unit's conditioning and length = n: one (frames, D) float64 array per unit. The extra token is sampled and
-   dropped because a segment's last token has no right neighbour in the output head (its frames get half the
-   overlap-add): kept, the last frames' jerk doubled (0.080 / 0.111 m/frame^3 on the last two against 0.051
-   inside, model 2d0f88945ca3, 18 single 4 s clips); sampled and dropped, 0.036 / 0.054. `amd evaluate` on that
-   model (5 repeats against 20 before it): transition peak jerk 0.118 -> 0.085, AUJ 0.875 -> 0.823, but content
-   accuracy 0.812 -> 0.769 (single segments) and 0.707 -> 0.659 (held-out phrasings). Units are sampled in
-   order; only an AMD unit depends on its predecessor (through its raw segment, never through the assembled
-   clip). The model is the exported step (amd.generate.ort_denoiser): inputs cast to float32 (music and
-   music_mask included), t as int64, outputs (x0_uncond, x0_cond) widened back to float64 by the sampler.
+4. Raw segments. n = sampled_frames(frames, last) = frames + frames_per_token when the unit is not the
+   timeline's last and that is <= max_frames, else frames; raw_u = sampler.sample(model, (n, D), steps, eta, w,
+   seed, segment, variant)[:frames] with the unit's conditioning and length = n: one (frames, D) float64 array
+   per unit. The extra token is sampled and dropped because a segment's last token has no right neighbour in
+   the output head (its frames get half the overlap-add): kept, the last frames' jerk doubled (0.080 / 0.111
+   m/frame^3 on the last two against 0.051 inside, model 2d0f88945ca3, 18 single 4 s clips); sampled and
+   dropped, 0.036 / 0.054; `amd evaluate` on that model (5 repeats against 20 before it): transition peak jerk
+   0.118 -> 0.085, AUJ 0.875 -> 0.823. It cost content accuracy, 0.812 -> 0.769 (single segments), so the last
+   unit, which no seam follows, samples without it (256 single test prompts of model c395f5041d35: content
+   accuracy 0.805 -> 0.820, FID 0.073 -> 0.069). Units are sampled in order; only an AMD unit depends on its
+   predecessor (through its raw segment, never through the assembled clip). The model is the exported step
+   (amd.generate.ort_denoiser): inputs cast to float32 (music and music_mask included), t as int64, outputs
+   (x0_uncond, x0_cond) widened back to float64 by the sampler.
 5. Assembly (`assemble_start`, `apply_seam`, `f_pass_item`). clip = raw_0, then raw_1, ... concatenated;
    start_u = the clip frame where unit u starts. Then, before anything else, if there is a user previous
    motion: clip[0:H] = seam_blend(prev, clip[0:H]). Then the seams in order u = 1, 2, ... (each sees the result
@@ -82,13 +84,14 @@ P = prev_frames, max_frames, frames_per_token, D = n_features (263). Sampling: s
 Partial regeneration (`reusable_units`). Given the earlier Timeline of the same model and sampling and a new
 spec, a unit's raw segment is reused when the unit (blocks first..last, frames, text, seed, segment, mode) is
 equal to the earlier one at the same index, every unit before it is reused too, its last block is before
-`from_block` (None: no block is forced), the user previous motion is the same, and the music signal is the
-same (channels and mask equal, or no music both times; the embeddings are the model's, so the same text is
-taken to have the same embedding). Everything else is sampled again, and the
-assembly (step 5) always runs over all raw segments, so the result equals a fresh generation of the new spec
-bit for bit. With an AMD seam before the first regenerated unit, every frame before that unit is unchanged; an
-I or F seam there also rewrites the last H (I) or hf (F) frames of the unit before it. A port keeps the raw
-segments with the clip (Timeline.raw) to regenerate from them.
+`from_block` (None: no block is forced), it is the last unit in both timelines or in neither (step 4), the
+user previous motion is the same, and the music signal is the same (channels and mask equal, or no music both
+times; the embeddings are the model's, so the same text is taken to have the same embedding). Everything else
+is sampled again, and the assembly (step 5) always runs over all raw segments, so the result equals a fresh
+generation of the new spec bit for bit. Appending a block therefore samples the former last unit again (now
+with its extra token). With an AMD seam before the first regenerated unit, every frame before that unit is
+unchanged; an I or F seam there also rewrites the last H (I) or hf (F) frames of the unit before it. A port
+keeps the raw segments with the clip (Timeline.raw) to regenerate from them.
 
 Batching. `generate_timelines` runs many timelines in lockstep: round r samples unit r of every timeline that
 has one (one `sample_batch`, one denoiser call per step), then the seams are assembled in rounds by seam index
@@ -342,10 +345,11 @@ def f_context(shape: ModelShape) -> int:
 # ----------------------------------------------------------------------------- sampling
 
 
-def sampled_frames(frames: int, shape: ModelShape) -> int:
-    """Step 4: a unit's pass samples one token past its frames where the model has room, and keeps `frames`."""
+def sampled_frames(frames: int, shape: ModelShape, last: bool) -> int:
+    """Step 4: a unit's pass samples one token past its frames where the model has room and a unit follows,
+    and keeps `frames`; `last`: the unit is the timeline's last."""
     more = frames + shape.frames_per_token
-    return more if more <= shape.max_frames else frames
+    return frames if last or more > shape.max_frames else more
 
 
 def _right_aligned(frames: np.ndarray | None, p: int, d: int) -> tuple[np.ndarray, np.ndarray]:
@@ -466,7 +470,12 @@ def reusable_units(
     ):
         return 0
     n = 0
-    while n < min(len(units), len(previous.units)) and units[n] == previous.units[n] and units[n].last < from_block:
+    while (
+        n < min(len(units), len(previous.units))
+        and units[n] == previous.units[n]
+        and units[n].last < from_block
+        and (n == len(units) - 1) == (n == len(previous.units) - 1)  # step 4: the last unit samples no extra token
+    ):
         n += 1
     return n
 
@@ -580,7 +589,7 @@ def generate_timelines(
             before = raws[j][u - 1] if u > 0 else None
             motion, mask, tp, tc = conditioning(specs[j], plans[j], u, before, prev_arrays[j], texts, shape)
             unit = plans[j][u]
-            n_sampled = sampled_frames(unit.frames, shape)
+            n_sampled = sampled_frames(unit.frames, shape, u == len(plans[j]) - 1)
             channels, music_mask = music_window(signals[j], unit_starts(plans[j])[u], n_sampled)
             items.append(_Pass(n_sampled, unit.seed, unit.segment, motion, mask, tp, tc, music=channels,
                                music_mask=music_mask))  # fmt: skip

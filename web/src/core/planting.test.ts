@@ -1,7 +1,7 @@
 import { readFileSync } from 'node:fs';
 import { describe, expect, it } from 'vitest';
 import { featuresToJoints } from './features';
-import { plantFeet } from './planting';
+import { FLOOR_NONE_M, plantFeet } from './planting';
 import { N_FEATURES, N_JOINTS, parseSkeleton } from './skeleton';
 
 // Written by the Python reference (amd.core.planting.plant_feet, in amd.vectors); read here, never edited.
@@ -19,7 +19,7 @@ const vectors = JSON.parse(readFileSync(VECTORS, 'utf8')) as {
   cases: VectorCase[];
 };
 const skeleton = parseSkeleton(vectors.skeleton);
-const { footContact } = skeleton.featureSlices;
+const { footContact, ric, rootY } = skeleton.featureSlices;
 
 function worst(got: Float64Array, want: number[]): number {
   expect(got.length).toBe(want.length);
@@ -47,11 +47,26 @@ describe('plantFeet behaviour', () => {
   const features = Float64Array.from(c.features.flat());
   const T = c.n_frames;
 
-  it('changes nothing where no foot is in contact', () => {
-    const none = features.slice();
-    for (let t = 0; t < T; t++)
-      none.fill(0, t * N_FEATURES + footContact[0], t * N_FEATURES + footContact[1]);
+  /** The take with every contact channel 0, the whole body `lift` m higher. */
+  function noContacts(lift: number): Float64Array {
+    const out = features.slice();
+    for (let t = 0; t < T; t++) {
+      const row = t * N_FEATURES;
+      out.fill(0, row + footContact[0], row + footContact[1]);
+      out[row + rootY[0]] += lift;
+      for (let k = ric[0] + 1; k < ric[1]; k += 3) out[row + k] += lift;
+    }
+    return out;
+  }
+
+  it('changes nothing where no foot is in contact or on the floor', () => {
+    const none = noContacts(FLOOR_NONE_M + 0.05);
     expect(worst(plantFeet(none, T, skeleton), Array.from(none))).toBe(0); // -0 + 0 is 0: compare values
+  });
+
+  it('plants the feet on the floor whatever their contact channels say', () => {
+    const onFloor = noContacts(0);
+    expect(worst(plantFeet(onFloor, T, skeleton), Array.from(onFloor))).toBeGreaterThan(1e-3);
   });
 
   it('keeps a streamed prefix a prefix: the joints of frames < n depend only on feature rows < n', () => {

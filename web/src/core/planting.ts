@@ -2,13 +2,18 @@ import type { Skeleton } from './skeleton';
 
 /** plant_feet: weight of the newest step's correction in its running mean (Python's FOOT_PLANT_EMA). */
 export const FOOT_PLANT_EMA = 0.5;
+/** plant_feet: a foot joint at or below this height (m) is on the floor (Python's FLOOR_FULL_M)... */
+export const FLOOR_FULL_M = 0.02;
+/** ...and its floor contact falls linearly to 0 at this height (Python's FLOOR_NONE_M). */
+export const FLOOR_NONE_M = 0.05;
 
 /**
  * Generated features with the root moved so that the feet the model says are in contact do not slide: a
  * port of `plant_feet` in `model_export/amd/core/planting.py`, whose docstring gives the rule and why.
  * For each step t → t+1 (rows t < T−1), in the root frame of t+1, foot f moves by
  * disp_f = step_t + ric_{t+1,f} − rotY(ric_{t,f}, 2·rv_t); pull = −Σ c_f disp_f / max(Σ c_f, 1) with
- * c_f = clamp(contact_{t,f}, 0, 1); delta_t = EMA·pull_t + (1 − EMA)·delta_{t−1}; root_lin_vel_t += delta_t
+ * c_f = max(clamp(contact_{t,f}, 0, 1), clamp((FLOOR_NONE_M − y_f) / (FLOOR_NONE_M − FLOOR_FULL_M), 0, 1)),
+ * y_f = min(ric_{t,f,y}, ric_{t+1,f,y}); delta_t = EMA·pull_t + (1 − EMA)·delta_{t−1}; root_lin_vel_t += delta_t
  * and every joint's local_vel_t += rotY(delta_t, −2·rv_t). rotY(v, a) = (x cos a + z sin a, −x sin a + z cos a).
  * Returns a new T × 263 array; tested against the "planted" features of `testdata/features_to_joints.json`.
  */
@@ -39,8 +44,10 @@ export function plantFeet(
     let pullZ = 0;
     let weight = 0;
     skeleton.footJoints.forEach((joint, k) => {
-      const w = Math.min(1, Math.max(0, out[row + footContact[0] + k]));
       const o = ric[0] + 3 * (joint - 1); // ric has no row for the root
+      const height = Math.min(out[row + o + 1], out[next + o + 1]);
+      const onFloor = clamp01((FLOOR_NONE_M - height) / (FLOOR_NONE_M - FLOOR_FULL_M));
+      const w = Math.max(clamp01(out[row + footContact[0] + k]), onFloor);
       const x0 = out[row + o];
       const z0 = out[row + o + 2];
       pullX += w * (stepX + out[next + o] - (x0 * c + z0 * s));
@@ -61,4 +68,8 @@ export function plantFeet(
     }
   }
   return out;
+}
+
+function clamp01(v: number): number {
+  return Math.min(1, Math.max(0, v));
 }

@@ -265,10 +265,13 @@ export function fContext(shape: ModelShape): number {
 
 // ----------------------------------------------------------------------------- sampling
 
-/** Step 4: a unit's pass samples one token past its frames where the model has room, and keeps `frames`. */
-export function sampledFrames(frames: number, shape: ModelShape): number {
+/**
+ * Step 4: a unit's pass samples one token past its frames where the model has room and a unit follows, and
+ * keeps `frames`; `last`: the unit is the timeline's last.
+ */
+export function sampledFrames(frames: number, shape: ModelShape, last: boolean): number {
   const more = frames + shape.framesPerToken;
-  return more <= shape.maxFrames ? more : frames;
+  return last || more > shape.maxFrames ? frames : more;
 }
 
 /** The last min(n, p) frames of `frames` (n × d) right-aligned in p rows, and their mask. */
@@ -317,7 +320,7 @@ export function conditioning(
     textPrev = embedding(texts, blocks[unit.first - 1].prompt);
   }
   const [prevMotion, prevMask] = rightAligned(source, shape.prevFrames, shape.nFeatures);
-  const n = sampledFrames(unit.frames, shape);
+  const n = sampledFrames(unit.frames, shape, u === units.length - 1);
   const window = musicWindow(music, unitStarts(units)[u], n);
   return {
     prevMotion,
@@ -406,7 +409,8 @@ export function reusableUnits(
   while (
     n < Math.min(units.length, previous.units.length) &&
     sameUnit(units[n], previous.units[n]) &&
-    units[n].last < from
+    units[n].last < from &&
+    (n === units.length - 1) === (n === previous.units.length - 1) // step 4: the last unit samples no extra token
   ) {
     n += 1;
   }
