@@ -289,8 +289,7 @@ TIMELINE_CASES = (
     TimelineCase("user previous motion (5 frames < P), then I", {**_TWO, "modes": ["I"]}, prev_frames=5),
     TimelineCase("partial: block 4's seed changed after every mode", _RESEEDED, previous="every mode: AMD, J, I, F"),
     TimelineCase("partial: from block 3, same spec", _THREE_AMD, previous="three blocks, AMD seams", from_block=2),
-    TimelineCase("partial: a block appended: the former last unit sampled again (step 4)", _FOUR_AMD,
-                 previous="three blocks, AMD seams"),  # fmt: skip
+    TimelineCase("partial: a block appended, every earlier unit reused", _FOUR_AMD, previous="three blocks, AMD seams"),
     TimelineCase("music: every mode, the track ends before the clip", _WITH_MUSIC),
     TimelineCase("music: user previous motion (12 frames), then I", {**_TWO, "modes": ["I"], "music": _MUSIC},
                  prev_frames=12),
@@ -367,7 +366,7 @@ def _timeline_doc() -> dict:
             "fps": timeline.FPS,
             "join_text": timeline.JOIN_TEXT,
             "seam_half": timeline.SEAM_HALF,
-            "seam_weights": list(timeline.SEAM_WEIGHTS),
+            "seam_bridge_frames": timeline.SEAM_BRIDGE_FRAMES,
             "f_segment_base": timeline.F_SEGMENT_BASE,
             "min_block_frames": timeline.MIN_BLOCK_FRAMES,
         },

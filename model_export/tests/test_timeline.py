@@ -139,18 +139,35 @@ def test_j_is_one_generation_of_the_joined_text_without_previous_motion():
     assert np.array_equal(one.clip, t.clip)
 
 
-def test_amd_seam_continues_the_previous_motion_and_touches_only_the_new_head():
+def test_amd_seam_bridges_only_the_new_head():
     t = run(FIVE)
     raw = independent(t)
-    for u in range(1, len(t.units)):
-        s = tl.unit_starts(t.units)[u]
-        assert np.allclose(t.clip[s], 2 * t.clip[s - 1] - t.clip[s - 2], atol=1e-12)  # continues at its velocity
-        d = raw[s] - t.clip[s]
-        for k in range(H):  # the offset decays with the cosine weights
-            assert np.allclose(raw[s + k] - t.clip[s + k], tl.SEAM_WEIGHTS[k] * d, atol=1e-12)
+    b = tl.SEAM_BRIDGE_FRAMES
+    for s in tl.unit_starts(t.units)[1:]:
+        assert np.array_equal(t.clip[s : s + b], tl.seam_blend(t.clip[s - 3 : s], raw[s : s + b + 2]))
     changed = np.flatnonzero(np.abs(t.clip - raw).max(axis=1))
-    heads = {s + k for s in tl.unit_starts(t.units)[1:] for k in range(H)}
+    heads = {s + k for s in tl.unit_starts(t.units)[1:] for k in range(b)}
     assert set(changed) <= heads
+
+
+def test_seam_blend_keeps_a_straight_line_and_bridges_a_jump_smoothly():
+    b = tl.SEAM_BRIDGE_FRAMES
+    line = 0.3 * np.arange(3 + b + 2, dtype=np.float64)[:, None] * np.ones((1, 4)) - 1.0
+    assert np.allclose(tl.seam_blend(line[:3], line[3:]), line[3 : 3 + b], atol=1e-12)
+    # a jump of 1 between a resting previous motion and a resting head: the third difference of the seam
+    # (2 unbridged) stays that of the quintic, 60 / (B + 1)^3 at most
+    jump = np.concatenate([np.zeros((3, 1)), np.ones((b + 2, 1))])
+    bridged = jump.copy()
+    bridged[3 : 3 + b] = tl.seam_blend(jump[:3], jump[3:])
+    assert np.abs(np.diff(jump, n=3, axis=0)).max() == 2.0
+    assert np.abs(np.diff(bridged, n=3, axis=0)).max() < 60 / (b + 1) ** 3
+    assert np.all(np.diff(bridged[:, 0]) >= 0)  # no overshoot
+    # one frame before: it rests there (velocity and acceleration 0), two frames: no acceleration
+    moving = np.arange(3, dtype=np.float64)[:, None]
+    assert np.allclose(tl.seam_blend(moving[-1:], jump[3:]), tl.seam_blend(np.full((3, 1), 2.0), jump[3:]))
+    assert np.allclose(tl.seam_blend(moving[-2:], jump[3:]), tl.seam_blend(moving, jump[3:]))  # a line: a0 = 0
+    with pytest.raises(ValueError, match=f"{b + 2} after"):
+        tl.seam_blend(moving, jump[3:-1])
 
 
 def test_amd_segments_are_conditioned_on_the_previous_raw_segment():
@@ -197,7 +214,9 @@ def test_user_previous_motion_conditions_block_zero_right_aligned_and_blends_its
     motion, mask, text_prev, text_cur = tl.conditioning(s, t.units, 0, None, prev, texts_for(s), SHAPE)
     assert np.array_equal(mask, [0, 0, 0, 1, 1, 1, 1, 1]) and np.array_equal(motion[3:], prev)
     assert np.array_equal(text_prev, text_cur)  # block 0's own prompt
-    assert np.allclose(t.clip[0], 2 * prev[-1] - prev[-2], atol=1e-12)
+    b = tl.SEAM_BRIDGE_FRAMES
+    assert np.array_equal(t.clip[:b], tl.seam_blend(prev, t.raw[0][: b + 2]))  # bridged from the user's motion
+    assert np.array_equal(t.clip[b : len(t.raw[0])], t.raw[0][b:])  # and nothing past the bridge
     with pytest.raises(tl.GenerationError, match="NaN") as e:
         run(s, prev=np.full((3, 6), np.nan))
     assert e.value.code == "invalid_prev_motion"
@@ -276,13 +295,13 @@ def test_a_batch_of_timelines_equals_each_run_alone():
 # ----------------------------------------------------------------------------- step 4: the extra token
 
 
-def test_each_unit_but_the_last_samples_one_token_more_where_the_model_has_room_and_keeps_its_own_frames():
+def test_each_unit_samples_one_token_more_where_the_model_has_room_and_keeps_its_own_frames():
     s = spec(("walk", 4.8, 1), ("run", 2.0, 2), ("wave", 4.6, 3), ("sit", 2.0, 4), modes=["AMD"] * 3)
     texts = texts_for(s)
     calls: list = []
     t = tl.generate_timeline(_recording(calls), SHAPE, SAMPLING, s, texts)
-    # 96 = max_frames: no room; 40 and 92 frames: one token more; the last unit: its own 40 frames
-    assert [calls[k * SAMPLING.steps][0] for k in range(len(t.units))] == [96, 44, 96, 40]
+    # 96 = max_frames: no room; 40 and 92 frames: one token more, also on the last unit
+    assert [calls[k * SAMPLING.steps][0] for k in range(len(t.units))] == [96, 44, 96, 44]
     assert [len(r) for r in t.raw] == [96, 40, 92, 40] and len(t.clip) == 268
     # unit 1 kept the first 40 frames of a 44-frame pass, which differ from a pass of exactly 40 frames
     motion, mask, tp, tc = tl.conditioning(s, t.units, 1, t.raw[0], None, texts, SHAPE)
@@ -293,17 +312,17 @@ def test_each_unit_but_the_last_samples_one_token_more_where_the_model_has_room_
     assert np.array_equal(longer[:40], t.raw[1]) and not np.allclose(exact, t.raw[1])
 
 
-def test_appending_or_removing_the_last_block_samples_the_unit_that_changes_lastness_again():
+def test_appending_a_block_keeps_every_earlier_unit_and_removing_it_gives_the_first_timeline_back():
     three = {**FIVE, "blocks": FIVE["blocks"][:3], "modes": FIVE["modes"][:2]}
     four = {**FIVE, "blocks": FIVE["blocks"][:4], "modes": FIVE["modes"][:3]}
     texts = texts_for(FIVE)
     first = run(three, texts=texts)
     appended = run(four, previous=first, texts=texts)
-    assert appended.reused == 2  # block 2 was last: sampled again with its extra token
+    assert appended.reused == 3  # the former last unit sampled its extra token too: nothing to sample again
     assert np.array_equal(appended.clip, run(four, texts=texts).clip)
-    assert not np.array_equal(appended.raw[2], first.raw[2])
+    assert np.array_equal(appended.clip[: len(first.clip)], first.clip)  # blocks 0-2 bit-identical
     removed = run(three, previous=appended, texts=texts)
-    assert removed.reused == 2 and np.array_equal(removed.clip, first.clip)
+    assert removed.reused == 3 and np.array_equal(removed.clip, first.clip)
 
 
 # ----------------------------------------------------------------------------- music
@@ -331,8 +350,7 @@ def test_every_pass_gets_the_music_of_its_own_clip_frames_and_none_past_the_trac
     la = min(t.units[1].frames, tl.f_context(SHAPE))
     lb = min(t.units[2].frames, tl.f_context(SHAPE))
     # the unit passes in order, then F's pass at the seam before unit 2 (Python assembles after sampling)
-    last = len(t.units) - 1
-    want = [(tl.sampled_frames(u.frames, SHAPE, k == last), starts[k]) for k, u in enumerate(t.units)]
+    want = [(tl.sampled_frames(u.frames, SHAPE), starts[k]) for k, u in enumerate(t.units)]
     want.append((la + lb, starts[2] - la))
     per_pass = [calls[k * SAMPLING.steps] for k in range(len(calls) // SAMPLING.steps)]
     assert len(per_pass) == len(want)

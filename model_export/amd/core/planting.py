@@ -11,7 +11,7 @@ import numpy as np
 from .rotation import rotate_y
 from .skeleton import FEATURE_SLICES, FOOT_JOINTS, N_FEATURES, N_JOINTS
 
-FOOT_PLANT_EMA = 0.5  # weight of the newest step's correction in its running mean
+FOOT_PLANT_EMA = 0.75  # weight of the newest step's correction in its running mean (0.5 before: see plant_feet)
 # A foot joint this low is on the floor whatever the contact channel says: contact 1 at or below FLOOR_FULL_M,
 # falling linearly to 0 at FLOOR_NONE_M (the foot-skating metric's own contact height, 5 cm).
 FLOOR_FULL_M = 0.02
@@ -31,19 +31,19 @@ def plant_feet(features: np.ndarray) -> np.ndarray:
     (lin_x_t, 0, lin_z_t): exactly what `features_to_joints` makes of it. The weight of foot f is
     c_f = max(clip(contact_{t,f}, 0, 1), clip((FLOOR_NONE_M - y_f) / (FLOOR_NONE_M - FLOOR_FULL_M), 0, 1)) with
     y_f = min(ric_{t,f,y}, ric_{t+1,f,y}), the foot's lower height over the step: the contact channel alone left
-    feet sliding on the floor where it said "lifted" (on 256 test prompts of model c395f5041d35: foot skating
-    0.123 -> 0.115, mean jerk 0.0410 -> 0.0408; real motion 0.086). The pull is -sum_f c_f disp_f /
-    max(sum_f c_f, 1) in X and Z (a foot half in contact is pulled back half, no contact no pull), and the
-    correction delta_t = FOOT_PLANT_EMA pull_t + (1 - FOOT_PLANT_EMA) delta_{t-1} (delta_{-1} = 0): a causal
-    running mean, so the correction does not switch on and off from one frame to the next (which raised the
-    mean jerk 0.054 -> 0.063 m/frame^3), and rows up to t depend only on rows up to t+1
-    (a streamed prefix of the clip stays a prefix). root_lin_vel_t += delta_t; every joint's local_vel_t +=
-    rotate_y(delta_t, -2 root_rot_vel_t) (the same step in the root frame of t), so the features stay one
+    feet sliding on the floor where it said "lifted". The pull is -sum_f c_f disp_f / max(sum_f c_f, 1) in X and Z
+    (a foot half in contact is pulled back half, no contact no pull), and the correction delta_t =
+    FOOT_PLANT_EMA pull_t + (1 - FOOT_PLANT_EMA) delta_{t-1} (delta_{-1} = 0): a causal running mean, so the
+    correction does not switch on and off from one frame to the next, and rows up to t depend only on rows up
+    to t+1 (a streamed prefix of the clip stays a prefix). root_lin_vel_t += delta_t; every joint's local_vel_t
+    += rotate_y(delta_t, -2 root_rot_vel_t) (the same step in the root frame of t), so the features stay one
     motion. The last row, whose step nothing integrates, is unchanged.
 
-    Measured on those 24 clips: foot skating 0.175 -> 0.051 (real 0.078), mean jerk 0.054 -> 0.056. `amd
-    evaluate` on that model (5 repeats, both with timeline step 4's extra token): single-segment foot skating
-    0.215 -> 0.117, content accuracy 0.769 -> 0.770, FID 0.082 -> 0.079.
+    Measured on those 24 clips (contact channel only, FOOT_PLANT_EMA 0.5): foot skating 0.175 -> 0.051 (real
+    0.078), mean jerk 0.054 -> 0.056 (0.063 without the running mean). On 256 single test prompts of model
+    c395f5041d35 (foot skating without planting 0.225, real motion 0.086; mean jerk of real motion 0.0406):
+    | contact channel, EMA 0.5: skating 0.123, mean jerk 0.0398 | + the floor: 0.116, 0.0396 |
+    | contact channel, EMA 0.75: 0.116, 0.0415 | + the floor (shipped): 0.107, 0.0411 |
     """
     f = np.array(features, dtype=np.float64)
     if f.ndim != 2 or f.shape[1] != N_FEATURES:

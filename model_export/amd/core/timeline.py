@@ -37,25 +37,26 @@ P = prev_frames, max_frames, frames_per_token, D = n_features (263). Sampling: s
    2 beats) every pass gets zeros and mask 0, exactly what the model saw before music existed. Unit u's pass
    covers [start_u, start_u + n) (steps 4, 5); the previous-motion frames carry no music (the denoiser has no
    music input for them).
-4. Raw segments. n = sampled_frames(frames, last) = frames + frames_per_token when the unit is not the
-   timeline's last and that is <= max_frames, else frames; raw_u = sampler.sample(model, (n, D), steps, eta, w,
-   seed, segment, variant)[:frames] with the unit's conditioning and length = n: one (frames, D) float64 array
-   per unit. The extra token is sampled and dropped because a segment's last token has no right neighbour in
-   the output head (its frames get half the overlap-add): kept, the last frames' jerk doubled (0.080 / 0.111
-   m/frame^3 on the last two against 0.051 inside, model 2d0f88945ca3, 18 single 4 s clips); sampled and
-   dropped, 0.036 / 0.054; `amd evaluate` on that model (5 repeats against 20 before it): transition peak jerk
-   0.118 -> 0.085, AUJ 0.875 -> 0.823. It cost content accuracy, 0.812 -> 0.769 (single segments), so the last
-   unit, which no seam follows, samples without it (256 single test prompts of model c395f5041d35: content
-   accuracy 0.805 -> 0.820, FID 0.073 -> 0.069). Units are sampled in order; only an AMD unit depends on its
-   predecessor (through its raw segment, never through the assembled clip). The model is the exported step
-   (amd.generate.ort_denoiser): inputs cast to float32 (music and music_mask included), t as int64, outputs
-   (x0_uncond, x0_cond) widened back to float64 by the sampler.
+4. Raw segments. n = sampled_frames(frames) = frames + frames_per_token when that is <= max_frames, else
+   frames; raw_u = sampler.sample(model, (n, D), steps, eta, w, seed, segment, variant)[:frames] with the
+   unit's conditioning and length = n: one (frames, D) float64 array per unit. The extra token is sampled and
+   dropped because a segment's last token has no right neighbour in the output head (its frames get half the
+   overlap-add): kept, the last frames' jerk doubled (0.080 / 0.111 m/frame^3 on the last two against 0.051
+   inside, model 2d0f88945ca3, 18 single 4 s clips); sampled and dropped, 0.036 / 0.054; `amd evaluate` on that
+   model (5 repeats against 20 before it): transition peak jerk 0.118 -> 0.085, AUJ 0.875 -> 0.823. The last
+   unit samples it too, though no seam follows it: without, appending a block would sample the former last
+   unit again and change it (DESIGN.md section 5: blocks before the changed one stay bit-identical). That costs
+   content accuracy: with the last unit sampled at its own length, `amd evaluate` of model c395f5041d35 gave
+   single-segment content accuracy 0.813 against 0.786, FID 0.081 against 0.085. Units are sampled in order;
+   only an AMD unit depends on its predecessor (through its raw segment, never through the assembled clip).
+   The model is the exported step (amd.generate.ort_denoiser): inputs cast to float32 (music and music_mask
+   included), t as int64, outputs (x0_uncond, x0_cond) widened back to float64 by the sampler.
 5. Assembly (`assemble_start`, `apply_seam`, `f_pass_item`). clip = raw_0, then raw_1, ... concatenated;
    start_u = the clip frame where unit u starts. Then, before anything else, if there is a user previous
-   motion: clip[0:H] = seam_blend(prev, clip[0:H]). Then the seams in order u = 1, 2, ... (each sees the result
-   of the ones before it), s = start_u:
-   - "AMD": clip[s : s+H] = seam_blend(clip[s-2 : s], clip[s : s+H]). One-sided: nothing before s changes, so
-     the earlier blocks stay bit-identical.
+   motion: clip[0:B] = seam_blend(prev[-3:], clip[0:B+2]). Then the seams in order u = 1, 2, ... (each sees
+   the result of the ones before it), s = start_u:
+   - "AMD": clip[s : s+B] = seam_blend(clip[s-3 : s], clip[s : s+B+2]). One-sided: nothing before s changes,
+     so the earlier blocks stay bit-identical.
    - "I": clip[s-H : s+H] = seam_interpolate(clip[s-H-1], clip[s+H], 2H): the seam window (SEAM_WINDOW_FRAMES
      = 2H frames, centred on the seam) replaced by the straight line between the frames either side of it.
    - "F": hf = f_half_window(frames_{u-1}, frames_u) = (frames_{u-1} + frames_u + 10) // 20, i.e. a window of
@@ -67,13 +68,22 @@ P = prev_frames, max_frames, frames_per_token, D = n_features (263). Sampling: s
      prev_motion/prev_mask/text_prev zeros, text_cur = the embedding of prompt[b-1] + JOIN_TEXT + prompt[b],
      length La+Lb, music the window of clip frames [s-La, s+Lb). Then clip[s-hf : s+hf] = pass[La-hf : La+hf]:
      only the window changes.
-6. seam_blend(before, head) with H = SEAM_HALF = 5 frames (SEAM_WINDOW_S = 0.5 s centred on the seam: its new
-   half): e = 2 before[-1] - before[-2] (the previous motion continued one frame at its last velocity; e =
-   before[-1] when only one frame is given), d = e - head[0], head'[k] = head[k] + w_k d for k = 0..H-1 with
-   w_k = SEAM_WEIGHTS[k] = 0.5 (1 + cos(pi k / H)): w_0 = 1 (the seam frame continues the previous motion), and
-   the weight would reach 0 at k = H, the first untouched frame. All D features alike: every channel of the
-   layout is a root-frame quantity, and blending them together keeps the redundant ones (ric, rot6d,
-   local_vel) consistent. A conditioned AMD segment already starts where its predecessor ends, so d is small.
+6. seam_blend(before, head) with B = SEAM_BRIDGE_FRAMES = 6: the new segment's first B frames replaced by the
+   quintic that leaves the last frame before the seam with its position, velocity and acceleration and meets
+   frame B of the new segment with its own. Per frame (finite differences): p0 = before[-1], v0 = before[-1] -
+   before[-2], a0 = before[-1] - 2 before[-2] + before[-3] (v0 = 0 with one frame before, a0 = 0 with fewer
+   than three); with q = head[B-1 : B+2]: p1 = q[1], v1 = (q[2] - q[0]) / 2, a1 = q[2] - 2 q[1] + q[0]. With
+   L = B + 1 and x_k = (k + 1) / L, head'[k] = H0 p0 + H1 L v0 + H2 L^2 a0 + G0 p1 + G1 L v1 + G2 L^2 a1 for
+   k = 0..B-1, the quintic Hermite basis at x_k: H0 = 1 - 10x^3 + 15x^4 - 6x^5, H1 = x - 6x^3 + 8x^4 - 3x^5,
+   H2 = (x^2 - 3x^3 + 3x^4 - x^5) / 2, G0 = 10x^3 - 15x^4 + 6x^5, G1 = -4x^3 + 7x^4 - 3x^5, G2 = (x^3 - 2x^4 +
+   x^5) / 2. All D features alike: every channel of the layout is a root-frame quantity, and bridging them
+   together keeps the redundant ones (ric, rot6d, local_vel) consistent. Why a bridge and why 6: a segment's
+   first token, like its last (step 4), has no neighbour on one side in the output head, and its first frames
+   jerk whatever they are blended onto; the earlier blend (the head's offset from the previous motion's
+   continuation eased out with cosine weights over 5 frames) left that jerk, transition peak jerk 0.086 (real
+   0.042) on 96 test compound pairs of model c395f5041d35. Bridging B = 4, 5, 6, 8, 12 frames: 0.085, 0.057,
+   0.048, 0.048, 0.047, AUJ 0.649, 0.631, 0.633, 0.740, 0.896 (real 0.860): 6 is the shortest bridge that
+   removes the peak, and a longer one only smooths the motion below real motion's jerk.
 7. seam_interpolate(a, b, n)[k] = (1 - s_k) a + s_k b with s_k = (k + 1) / (n + 1), k = 0..n-1.
 8. Segments: block i covers clip frames [sum of frames_j for j < i, + frames_i) (end exclusive), also inside
    a J unit. The clip is T = sum frames_i frames.
@@ -81,17 +91,15 @@ P = prev_frames, max_frames, frames_per_token, D = n_features (263). Sampling: s
    the root's path moved so that the feet in predicted contact do not slide), joints =
    amd.core.features.features_to_joints(features) on the whole clip at once.
 
-Partial regeneration (`reusable_units`). Given the earlier Timeline of the same model and sampling and a new
-spec, a unit's raw segment is reused when the unit (blocks first..last, frames, text, seed, segment, mode) is
-equal to the earlier one at the same index, every unit before it is reused too, its last block is before
-`from_block` (None: no block is forced), it is the last unit in both timelines or in neither (step 4), the
-user previous motion is the same, and the music signal is the same (channels and mask equal, or no music both
-times; the embeddings are the model's, so the same text is taken to have the same embedding). Everything else
-is sampled again, and the assembly (step 5) always runs over all raw segments, so the result equals a fresh
-generation of the new spec bit for bit. Appending a block therefore samples the former last unit again (now
-with its extra token). With an AMD seam before the first regenerated unit, every frame before that unit is
-unchanged; an I or F seam there also rewrites the last H (I) or hf (F) frames of the unit before it. A port
-keeps the raw segments with the clip (Timeline.raw) to regenerate from them.
+Partial regeneration (`reusable_units`). Given the earlier Timeline of the same model and sampling and a new spec,
+a unit's raw segment is reused when the unit (blocks first..last, frames, text, seed, segment, mode) is equal to
+the earlier one at the same index, every unit before it is reused too, its last block is before `from_block` (None:
+no block is forced), the user previous motion is the same, and the music signal is the same (channels and mask
+equal, or no music both times; the embeddings are the model's, so the same text is taken to have the same
+embedding). Everything else is sampled again, and the assembly (step 5) always runs over all raw segments, so the
+result equals a fresh generation of the new spec bit for bit. With an AMD seam before the first regenerated unit,
+every frame before that unit is unchanged; an I or F seam there also rewrites the last H (I) or hf (F) frames of
+the unit before it. A port keeps the raw segments with the clip (Timeline.raw) to regenerate from them.
 
 Batching. `generate_timelines` runs many timelines in lockstep: round r samples unit r of every timeline that
 has one (one `sample_batch`, one denoiser call per step), then the seams are assembled in rounds by seam index
@@ -103,7 +111,6 @@ prefix is unchanged (sample_batch) and the denoiser masks frames past `length`.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -121,10 +128,10 @@ JOIN_TEXT = ", then "
 SEAM_WINDOW_S = 0.5
 SEAM_WINDOW_FRAMES = round(SEAM_WINDOW_S * FPS)  # 10
 SEAM_HALF = SEAM_WINDOW_FRAMES // 2  # H = 5
-SEAM_WEIGHTS = tuple(0.5 * (1.0 + math.cos(math.pi * k / SEAM_HALF)) for k in range(SEAM_HALF))
 F_WINDOW_FRACTION = 0.1  # of the two units' duration; f_half_window rounds it in integers
 F_SEGMENT_BASE = 65536  # noise segment of F's pass at seam j: F_SEGMENT_BASE + j, above every block index
-MIN_BLOCK_FRAMES = 2 * SEAM_HALF + 2  # room for an I window and its two anchors; limits.json asks 40
+SEAM_BRIDGE_FRAMES = 6  # B: the frames AMD's seam bridges (step 6)
+MIN_BLOCK_FRAMES = 2 * SEAM_HALF + 2  # room for an I window and its two anchors (and B + 2); limits.json asks 40
 
 
 class GenerationError(ValueError):
@@ -307,17 +314,38 @@ def segments_of(spec: Mapping[str, Any]) -> list[dict]:
 # ----------------------------------------------------------------------------- seams
 
 
+def _quintic_basis(x: np.ndarray) -> tuple[np.ndarray, ...]:
+    """H0, H1, H2, G0, G1, G2 of step 6 at x: value, slope and curvature at 0 (H) and at 1 (G)."""
+    x2, x3, x4, x5 = x**2, x**3, x**4, x**5
+    return (
+        1 - 10 * x3 + 15 * x4 - 6 * x5,
+        x - 6 * x3 + 8 * x4 - 3 * x5,
+        0.5 * (x2 - 3 * x3 + 3 * x4 - x5),
+        10 * x3 - 15 * x4 + 6 * x5,
+        -4 * x3 + 7 * x4 - 3 * x5,
+        0.5 * (x3 - 2 * x4 + x5),
+    )
+
+
 def seam_blend(before: np.ndarray, head: np.ndarray) -> np.ndarray:
-    """AMD's one-sided seam blend (step 6): the new segment's first SEAM_HALF frames eased onto the previous
-    motion's continuation; `before` is the last frames before the seam (>= 1), `head` the first SEAM_HALF after."""
-    before, head = np.asarray(before, dtype=np.float64), np.asarray(head, dtype=np.float64)
-    if len(head) != SEAM_HALF or len(before) < 1:
-        raise ValueError(f"seam_blend needs >= 1 frame before and {SEAM_HALF} after, got {len(before)}, {len(head)}")
-    e = 2.0 * before[-1] - before[-2] if len(before) >= 2 else before[-1]
-    d = e - head[0]
-    out = head.copy()
-    for k in range(SEAM_HALF):
-        out[k] = head[k] + SEAM_WEIGHTS[k] * d
+    """AMD's one-sided seam (step 6): the new segment's first SEAM_BRIDGE_FRAMES frames bridged from the previous
+    motion's last state to the new segment's own; `before`: the last 1..3 frames before the seam (more are
+    ignored), `head`: the first SEAM_BRIDGE_FRAMES + 2 frames from the seam. Returns the B new frames."""
+    before, head = np.asarray(before, dtype=np.float64)[-3:], np.asarray(head, dtype=np.float64)
+    b = SEAM_BRIDGE_FRAMES
+    if len(head) != b + 2 or len(before) < 1:
+        raise ValueError(f"seam_blend needs >= 1 frame before and {b + 2} after, got {len(before)}, {len(head)}")
+    zero = np.zeros_like(before[-1])
+    p0 = before[-1]
+    v0 = before[-1] - before[-2] if len(before) >= 2 else zero
+    a0 = before[-1] - 2.0 * before[-2] + before[-3] if len(before) == 3 else zero
+    q = head[b - 1 : b + 2]
+    p1, v1, a1 = q[1], 0.5 * (q[2] - q[0]), q[2] - 2.0 * q[1] + q[0]
+    n = b + 1
+    out = np.empty((b, *head.shape[1:]))
+    for k in range(b):
+        h0, h1, h2, g0, g1, g2 = _quintic_basis(np.float64((k + 1) / n))
+        out[k] = h0 * p0 + h1 * n * v0 + h2 * n * n * a0 + g0 * p1 + g1 * n * v1 + g2 * n * n * a1
     return out
 
 
@@ -345,11 +373,10 @@ def f_context(shape: ModelShape) -> int:
 # ----------------------------------------------------------------------------- sampling
 
 
-def sampled_frames(frames: int, shape: ModelShape, last: bool) -> int:
-    """Step 4: a unit's pass samples one token past its frames where the model has room and a unit follows,
-    and keeps `frames`; `last`: the unit is the timeline's last."""
+def sampled_frames(frames: int, shape: ModelShape) -> int:
+    """Step 4: a unit's pass samples one token past its frames where the model has room, and keeps `frames`."""
     more = frames + shape.frames_per_token
-    return frames if last or more > shape.max_frames else more
+    return more if more <= shape.max_frames else frames
 
 
 def _right_aligned(frames: np.ndarray | None, p: int, d: int) -> tuple[np.ndarray, np.ndarray]:
@@ -470,12 +497,7 @@ def reusable_units(
     ):
         return 0
     n = 0
-    while (
-        n < min(len(units), len(previous.units))
-        and units[n] == previous.units[n]
-        and units[n].last < from_block
-        and (n == len(units) - 1) == (n == len(previous.units) - 1)  # step 4: the last unit samples no extra token
-    ):
+    while n < min(len(units), len(previous.units)) and units[n] == previous.units[n] and units[n].last < from_block:
         n += 1
     return n
 
@@ -484,7 +506,7 @@ def assemble_start(raw: Sequence[np.ndarray], prev: np.ndarray | None) -> np.nda
     """Step 5 up to the seams: the raw segments concatenated, block 0's head blended onto the user's motion."""
     clip = np.concatenate([np.asarray(r, dtype=np.float64) for r in raw])
     if prev is not None:
-        clip[:SEAM_HALF] = seam_blend(prev[-2:], clip[:SEAM_HALF])
+        clip[:SEAM_BRIDGE_FRAMES] = seam_blend(prev, clip[: SEAM_BRIDGE_FRAMES + 2])
     return clip
 
 
@@ -518,7 +540,8 @@ def apply_seam(clip: np.ndarray, units: Sequence[Unit], u: int) -> None:
     s, h = unit_starts(units)[u], SEAM_HALF
     mode = units[u].mode
     if mode == "AMD":
-        clip[s : s + h] = seam_blend(clip[s - 2 : s], clip[s : s + h])
+        b = SEAM_BRIDGE_FRAMES
+        clip[s : s + b] = seam_blend(clip[s - 3 : s], clip[s : s + b + 2])
     elif mode == "I":
         clip[s - h : s + h] = seam_interpolate(clip[s - h - 1], clip[s + h], 2 * h)
     else:
@@ -589,7 +612,7 @@ def generate_timelines(
             before = raws[j][u - 1] if u > 0 else None
             motion, mask, tp, tc = conditioning(specs[j], plans[j], u, before, prev_arrays[j], texts, shape)
             unit = plans[j][u]
-            n_sampled = sampled_frames(unit.frames, shape, u == len(plans[j]) - 1)
+            n_sampled = sampled_frames(unit.frames, shape)
             channels, music_mask = music_window(signals[j], unit_starts(plans[j])[u], n_sampled)
             items.append(_Pass(n_sampled, unit.seed, unit.segment, motion, mask, tp, tc, music=channels,
                                music_mask=music_mask))  # fmt: skip

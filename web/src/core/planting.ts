@@ -1,7 +1,7 @@
 import type { Skeleton } from './skeleton';
 
 /** plant_feet: weight of the newest step's correction in its running mean (Python's FOOT_PLANT_EMA). */
-export const FOOT_PLANT_EMA = 0.5;
+export const FOOT_PLANT_EMA = 0.75;
 /** plant_feet: a foot joint at or below this height (m) is on the floor (Python's FLOOR_FULL_M)... */
 export const FLOOR_FULL_M = 0.02;
 /** ...and its floor contact falls linearly to 0 at this height (Python's FLOOR_NONE_M). */

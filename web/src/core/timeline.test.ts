@@ -10,7 +10,7 @@ import {
   JOIN_TEXT,
   MIN_BLOCK_FRAMES,
   SEAM_HALF,
-  SEAM_WEIGHTS,
+  SEAM_BRIDGE_FRAMES,
   TimelineError,
   generateTimeline,
   planUnits,
@@ -130,17 +130,29 @@ describe('timeline constants', () => {
     expect(SEAM_HALF).toBe(c.seam_half);
     expect(F_SEGMENT_BASE).toBe(c.f_segment_base);
     expect(MIN_BLOCK_FRAMES).toBe(c.min_block_frames);
-    expect(maxAbsDiff(SEAM_WEIGHTS, c.seam_weights)).toBeLessThan(1e-15);
+    expect(SEAM_BRIDGE_FRAMES).toBe(c.seam_bridge_frames);
   });
 });
 
 describe('seamBlend and seamInterpolate', () => {
-  it('continue the previous motion at its last velocity on the seam frame and leave it by frame H', () => {
-    const before = Float64Array.from([0, 1]); // one feature, velocity 1
-    const head = new Float64Array(SEAM_HALF).fill(10);
-    const out = seamBlend(before, head, 1);
-    expect(out[0]).toBe(2); // 2 * 1 - 0
-    for (let k = 1; k < SEAM_HALF; k++) expect(out[k]).toBeCloseTo(10 + SEAM_WEIGHTS[k] * (2 - 10), 12);
+  const b = SEAM_BRIDGE_FRAMES;
+  it('keep a straight line through the seam', () => {
+    const line = Float64Array.from({ length: 3 + b + 2 }, (_, k) => 0.3 * k - 1);
+    const out = seamBlend(line.subarray(0, 3), line.subarray(3), 1);
+    expect(maxAbsDiff(out, line.subarray(3, 3 + b))).toBeLessThan(1e-12);
+  });
+  it('bridge a jump without overshoot, with a third difference of at most 60 / (B + 1)^3', () => {
+    const jump = Float64Array.from({ length: 3 + b + 2 }, (_, k) => (k < 3 ? 0 : 1));
+    const bridged = jump.slice();
+    bridged.set(seamBlend(jump.subarray(0, 3), jump.subarray(3), 1), 3);
+    for (let k = 0; k + 3 < bridged.length; k++) {
+      const third = bridged[k + 3] - 3 * bridged[k + 2] + 3 * bridged[k + 1] - bridged[k];
+      expect(Math.abs(third)).toBeLessThan(60 / (b + 1) ** 3);
+    }
+    for (let k = 1; k < bridged.length; k++) expect(bridged[k]).toBeGreaterThanOrEqual(bridged[k - 1]);
+  });
+  it('refuse a head of the wrong length', () => {
+    expect(() => seamBlend(new Float64Array(3), new Float64Array(b + 1), 1)).toThrow(`${b + 2} after`);
   });
   it('puts n frames on the line between the two anchors, ends excluded', () => {
     const out = seamInterpolate(Float64Array.of(0), Float64Array.of(11), 10);

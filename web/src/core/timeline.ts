@@ -32,10 +32,7 @@ export const JOIN_TEXT = ', then ';
 export const SEAM_WINDOW_S = 0.5;
 export const SEAM_WINDOW_FRAMES = Math.round(SEAM_WINDOW_S * FPS); // 10
 export const SEAM_HALF = Math.floor(SEAM_WINDOW_FRAMES / 2); // H = 5
-export const SEAM_WEIGHTS: readonly number[] = Array.from(
-  { length: SEAM_HALF },
-  (_, k) => 0.5 * (1.0 + Math.cos((Math.PI * k) / SEAM_HALF)),
-);
+export const SEAM_BRIDGE_FRAMES = 6; // B: the frames AMD's seam bridges (step 6)
 export const F_WINDOW_FRACTION = 0.1; // of the two units' duration; fHalfWindow rounds it in integers
 export const F_SEGMENT_BASE = 65536; // noise segment of F's pass at seam j: F_SEGMENT_BASE + j
 export const MIN_BLOCK_FRAMES = 2 * SEAM_HALF + 2;
@@ -215,24 +212,55 @@ export function segmentsOf(spec: TimelineSpecLike): Segment[] {
 
 // ----------------------------------------------------------------------------- seams
 
+/** H0, H1, H2, G0, G1, G2 of step 6 at x: value, slope and curvature at 0 (H) and at 1 (G). */
+function quinticBasis(x: number): [number, number, number, number, number, number] {
+  const x2 = x * x;
+  const x3 = x2 * x;
+  const x4 = x3 * x;
+  const x5 = x4 * x;
+  return [
+    1 - 10 * x3 + 15 * x4 - 6 * x5,
+    x - 6 * x3 + 8 * x4 - 3 * x5,
+    0.5 * (x2 - 3 * x3 + 3 * x4 - x5),
+    10 * x3 - 15 * x4 + 6 * x5,
+    -4 * x3 + 7 * x4 - 3 * x5,
+    0.5 * (x3 - 2 * x4 + x5),
+  ];
+}
+
 /**
- * AMD's one-sided seam blend (step 6): the new segment's first SEAM_HALF frames eased onto the previous
- * motion's continuation; `before` is the last frames before the seam (>= 1), `head` the first SEAM_HALF
- * after; both row-major with d values a frame.
+ * AMD's one-sided seam (step 6): the new segment's first SEAM_BRIDGE_FRAMES frames bridged from the previous
+ * motion's last state to the new segment's own; `before`: the last 1..3 frames before the seam (more are
+ * ignored), `head`: the first SEAM_BRIDGE_FRAMES + 2 frames from the seam; both row-major with d values a
+ * frame. Returns the B new frames.
  */
 export function seamBlend(before: Float64Array, head: Float64Array, d: number): Float64Array {
+  const b = SEAM_BRIDGE_FRAMES;
   const nBefore = before.length / d;
-  if (head.length !== SEAM_HALF * d || nBefore < 1) {
+  if (head.length !== (b + 2) * d || nBefore < 1) {
     throw new RangeError(
-      `seamBlend needs >= 1 frame before and ${SEAM_HALF} after, got ${nBefore}, ${head.length / d}`,
+      `seamBlend needs >= 1 frame before and ${b + 2} after, got ${nBefore}, ${head.length / d}`,
     );
   }
+  const n = b + 1;
+  const basis = Array.from({ length: b }, (_, k) => quinticBasis((k + 1) / n));
   const last = (nBefore - 1) * d;
-  const out = Float64Array.from(head);
+  const out = new Float64Array(b * d);
   for (let c = 0; c < d; c++) {
-    const e = nBefore >= 2 ? 2.0 * before[last + c] - before[last - d + c] : before[last + c];
-    const diff = e - head[c];
-    for (let k = 0; k < SEAM_HALF; k++) out[k * d + c] = head[k * d + c] + SEAM_WEIGHTS[k] * diff;
+    const p0 = before[last + c];
+    const v0 = nBefore >= 2 ? before[last + c] - before[last - d + c] : 0;
+    const a0 =
+      nBefore >= 3 ? before[last + c] - 2.0 * before[last - d + c] + before[last - 2 * d + c] : 0;
+    const q0 = head[(b - 1) * d + c];
+    const p1 = head[b * d + c];
+    const q2 = head[(b + 1) * d + c];
+    const v1 = 0.5 * (q2 - q0);
+    const a1 = q2 - 2.0 * p1 + q0;
+    for (let k = 0; k < b; k++) {
+      const [h0, h1, h2, g0, g1, g2] = basis[k];
+      out[k * d + c] =
+        h0 * p0 + h1 * n * v0 + h2 * n * n * a0 + g0 * p1 + g1 * n * v1 + g2 * n * n * a1;
+    }
   }
   return out;
 }
@@ -265,13 +293,10 @@ export function fContext(shape: ModelShape): number {
 
 // ----------------------------------------------------------------------------- sampling
 
-/**
- * Step 4: a unit's pass samples one token past its frames where the model has room and a unit follows, and
- * keeps `frames`; `last`: the unit is the timeline's last.
- */
-export function sampledFrames(frames: number, shape: ModelShape, last: boolean): number {
+/** Step 4: a unit's pass samples one token past its frames where the model has room, and keeps `frames`. */
+export function sampledFrames(frames: number, shape: ModelShape): number {
   const more = frames + shape.framesPerToken;
-  return last || more > shape.maxFrames ? frames : more;
+  return more <= shape.maxFrames ? more : frames;
 }
 
 /** The last min(n, p) frames of `frames` (n × d) right-aligned in p rows, and their mask. */
@@ -320,7 +345,7 @@ export function conditioning(
     textPrev = embedding(texts, blocks[unit.first - 1].prompt);
   }
   const [prevMotion, prevMask] = rightAligned(source, shape.prevFrames, shape.nFeatures);
-  const n = sampledFrames(unit.frames, shape, u === units.length - 1);
+  const n = sampledFrames(unit.frames, shape);
   const window = musicWindow(music, unitStarts(units)[u], n);
   return {
     prevMotion,
@@ -409,8 +434,7 @@ export function reusableUnits(
   while (
     n < Math.min(units.length, previous.units.length) &&
     sameUnit(units[n], previous.units[n]) &&
-    units[n].last < from &&
-    (n === units.length - 1) === (n === previous.units.length - 1) // step 4: the last unit samples no extra token
+    units[n].last < from
   ) {
     n += 1;
   }
@@ -427,11 +451,11 @@ export function unitStarts(units: readonly Unit[]): number[] {
   return out;
 }
 
-/** Block 0's head blended onto the user's motion (step 5, before the seams), in place. */
+/** Block 0's head bridged from the user's motion (step 5, before the seams), in place. */
 function blendOntoPrev(clip: Float64Array, prev: Float64Array, d: number): void {
   const n = prev.length / d;
-  const before = prev.subarray(Math.max(0, n - 2) * d);
-  clip.set(seamBlend(before, clip.subarray(0, SEAM_HALF * d), d), 0);
+  const before = prev.subarray(Math.max(0, n - 3) * d);
+  clip.set(seamBlend(before, clip.subarray(0, (SEAM_BRIDGE_FRAMES + 2) * d), d), 0);
 }
 
 /** F's inpainting pass at the seam before unit u (step 5, "F"); returns [item, La, hf]. */
@@ -484,7 +508,8 @@ function applySeam(clip: Float64Array, units: readonly Unit[], u: number, d: num
   const h = SEAM_HALF;
   const mode = units[u].mode;
   if (mode === 'AMD') {
-    clip.set(seamBlend(clip.subarray((s - 2) * d, s * d), clip.subarray(s * d, (s + h) * d), d), s * d);
+    const b = SEAM_BRIDGE_FRAMES;
+    clip.set(seamBlend(clip.subarray((s - 3) * d, s * d), clip.subarray(s * d, (s + b + 2) * d), d), s * d);
   } else if (mode === 'I') {
     const a = clip.slice((s - h - 1) * d, (s - h) * d);
     const b = clip.slice((s + h) * d, (s + h + 1) * d);
