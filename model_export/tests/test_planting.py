@@ -1,4 +1,4 @@
-"""plant_feet (amd.core.planting): the root moved so that feet in predicted contact stop sliding."""
+"""plant_feet (amd.core.planting): the root moved so that feet in predicted contact or on the floor stop sliding."""
 
 from __future__ import annotations
 

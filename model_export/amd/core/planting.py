@@ -19,7 +19,7 @@ FLOOR_NONE_M = 0.05
 
 
 def plant_feet(features: np.ndarray) -> np.ndarray:
-    """Generated features with the root moved so that the feet the model says are in contact do not slide.
+    """Generated features with the root moved so that feet in predicted contact or on the floor do not slide.
 
     The denoiser predicts the foot-contact channels with everything else, but its root velocity and its
     root-relative feet do not agree on them: generated feet slide where real ones stand (foot-skating ratio

@@ -83,12 +83,13 @@ P = prev_frames, max_frames, frames_per_token, D = n_features (263). Sampling: s
    continuation eased out with cosine weights over 5 frames) left that jerk, transition peak jerk 0.086 (real
    0.042) on 96 test compound pairs of model c395f5041d35. Bridging B = 4, 5, 6, 8, 12 frames: 0.085, 0.057,
    0.048, 0.048, 0.047, AUJ 0.649, 0.631, 0.633, 0.740, 0.896 (real 0.860): 6 is the shortest bridge that
-   removes the peak, and a longer one only smooths the motion below real motion's jerk.
+   removes the peak, and a longer one only smooths the motion below real motion's jerk. `amd evaluate` (20
+   repeats): peak jerk 0.089 -> 0.052 (real 0.043), AUJ 0.824 -> 0.668.
 7. seam_interpolate(a, b, n)[k] = (1 - s_k) a + s_k b with s_k = (k + 1) / (n + 1), k = 0..n-1.
 8. Segments: block i covers clip frames [sum of frames_j for j < i, + frames_i) (end exclusive), also inside
    a J unit. The clip is T = sum frames_i frames.
 9. Features and joints (`to_features`): features = amd.core.planting.plant_feet(clip * std + mean) (float64;
-   the root's path moved so that the feet in predicted contact do not slide), joints =
+   the root's path moved so that feet in predicted contact or on the floor do not slide), joints =
    amd.core.features.features_to_joints(features) on the whole clip at once.
 
 Partial regeneration (`reusable_units`). Given the earlier Timeline of the same model and sampling and a new spec,
@@ -314,7 +315,7 @@ def segments_of(spec: Mapping[str, Any]) -> list[dict]:
 # ----------------------------------------------------------------------------- seams
 
 
-def _quintic_basis(x: np.ndarray) -> tuple[np.ndarray, ...]:
+def _quintic_basis(x: float) -> tuple[float, ...]:
     """H0, H1, H2, G0, G1, G2 of step 6 at x: value, slope and curvature at 0 (H) and at 1 (G)."""
     x2, x3, x4, x5 = x**2, x**3, x**4, x**5
     return (
@@ -344,7 +345,7 @@ def seam_blend(before: np.ndarray, head: np.ndarray) -> np.ndarray:
     n = b + 1
     out = np.empty((b, *head.shape[1:]))
     for k in range(b):
-        h0, h1, h2, g0, g1, g2 = _quintic_basis(np.float64((k + 1) / n))
+        h0, h1, h2, g0, g1, g2 = _quintic_basis((k + 1) / n)
         out[k] = h0 * p0 + h1 * n * v0 + h2 * n * n * a0 + g0 * p1 + g1 * n * v1 + g2 * n * n * a1
     return out
 

@@ -8,7 +8,7 @@ export const FLOOR_FULL_M = 0.02;
 export const FLOOR_NONE_M = 0.05;
 
 /**
- * Generated features with the root moved so that the feet the model says are in contact do not slide: a
+ * Generated features with the root moved so that feet in predicted contact or on the floor do not slide: a
  * port of `plant_feet` in `model_export/amd/core/planting.py`, whose docstring gives the rule and why.
  * For each step t → t+1 (rows t < T−1), in the root frame of t+1, foot f moves by
  * disp_f = step_t + ric_{t+1,f} − rotY(ric_{t,f}, 2·rv_t); pull = −Σ c_f disp_f / max(Σ c_f, 1) with

@@ -60,7 +60,7 @@ interface Vectors {
     fps: number;
     join_text: string;
     seam_half: number;
-    seam_weights: number[];
+    seam_bridge_frames: number;
     f_segment_base: number;
     min_block_frames: number;
   };

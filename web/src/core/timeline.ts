@@ -249,8 +249,7 @@ export function seamBlend(before: Float64Array, head: Float64Array, d: number): 
   for (let c = 0; c < d; c++) {
     const p0 = before[last + c];
     const v0 = nBefore >= 2 ? before[last + c] - before[last - d + c] : 0;
-    const a0 =
-      nBefore >= 3 ? before[last + c] - 2.0 * before[last - d + c] + before[last - 2 * d + c] : 0;
+    const a0 = nBefore >= 3 ? before[last + c] - 2.0 * before[last - d + c] + before[last - 2 * d + c] : 0;
     const q0 = head[(b - 1) * d + c];
     const p1 = head[b * d + c];
     const q2 = head[(b + 1) * d + c];
@@ -258,8 +257,7 @@ export function seamBlend(before: Float64Array, head: Float64Array, d: number): 
     const a1 = q2 - 2.0 * p1 + q0;
     for (let k = 0; k < b; k++) {
       const [h0, h1, h2, g0, g1, g2] = basis[k];
-      out[k * d + c] =
-        h0 * p0 + h1 * n * v0 + h2 * n * n * a0 + g0 * p1 + g1 * n * v1 + g2 * n * n * a1;
+      out[k * d + c] = h0 * p0 + h1 * n * v0 + h2 * n * n * a0 + g0 * p1 + g1 * n * v1 + g2 * n * n * a1;
     }
   }
   return out;
