@@ -92,15 +92,16 @@ P = prev_frames, max_frames, frames_per_token, D = n_features (263). Sampling: s
    the root's path moved so that feet in predicted contact or on the floor do not slide), joints =
    amd.core.features.features_to_joints(features) on the whole clip at once.
 
-Partial regeneration (`reusable_units`). Given the earlier Timeline of the same model and sampling and a new spec,
-a unit's raw segment is reused when the unit (blocks first..last, frames, text, seed, segment, mode) is equal to
-the earlier one at the same index, every unit before it is reused too, its last block is before `from_block` (None:
-no block is forced), the user previous motion is the same, and the music signal is the same (channels and mask
-equal, or no music both times; the embeddings are the model's, so the same text is taken to have the same
-embedding). Everything else is sampled again, and the assembly (step 5) always runs over all raw segments, so the
-result equals a fresh generation of the new spec bit for bit. With an AMD seam before the first regenerated unit,
-every frame before that unit is unchanged; an I or F seam there also rewrites the last H (I) or hf (F) frames of
-the unit before it. A port keeps the raw segments with the clip (Timeline.raw) to regenerate from them.
+Partial regeneration (`reusable_units`). Given the earlier Timeline of the same model and sampling and a new
+spec, a unit's raw segment is reused when the unit (blocks first..last, frames, text, seed, segment, mode) is
+equal to the earlier one at the same index, every unit before it is reused too, its last block is before
+`from_block` (None: no block is forced), the user previous motion is the same, and the music signal is the
+same (channels and mask equal, or no music both times; the embeddings are the model's, so the same text is
+taken to have the same embedding). Everything else is sampled again, and the
+assembly (step 5) always runs over all raw segments, so the result equals a fresh generation of the new spec
+bit for bit. With an AMD seam before the first regenerated unit, every frame before that unit is unchanged; an
+I or F seam there also rewrites the last H (I) or hf (F) frames of the unit before it. A port keeps the raw
+segments with the clip (Timeline.raw) to regenerate from them.
 
 Batching. `generate_timelines` runs many timelines in lockstep: round r samples unit r of every timeline that
 has one (one `sample_batch`, one denoiser call per step), then the seams are assembled in rounds by seam index
