@@ -25,7 +25,7 @@ def standing_glide(frames: int = 30, step: float = 0.05, lift: float = 0.1) -> n
     `lift` m above the floor (by default above FLOOR_NONE_M: off the floor)."""
     f = np.repeat(joints_to_features(synthetic_turning_walk(SKELETON))[:1], frames, axis=0)
     f[:, 0], f[:, 1], f[:, 2] = 0.0, 0.0, step
-    f[:, 3] += lift
+    f[:, FEATURE_SLICES["root_y"][0]] += lift
     f[:, RIC_Y] += lift
     f[:, FC] = 0.0
     return f
