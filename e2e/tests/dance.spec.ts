@@ -15,14 +15,15 @@ test.setTimeout(300_000);
 
 /**
  * The share of clicks with a kinematic beat within BEAT_TOLERANCE_FRAMES. Issue 7 asks for 0.6 "or the figure the
- * model reaches, stated": the shipped model c395f5041d35 reaches 7 of 48 clicks (14.6 %, 16 kinematic beats in 480
- * frames; 8 of 48 with 17 beats before the seam bridge and the floor of plant_feet), which is chance (16 beats
- * cover a click's 5-frame window with probability 1 - (1 - 5/480)^16 = 15 %); the previous model 2d0f88945ca3
- * reached 11 of 48, its parent b42565589f03 7, the model without a trained slot 4. It follows a held-out dancer's
- * own beats (BAS 0.372 vs 0.242 masked, results/metrics.md) but not a click track (0.238 vs 0.249), and it moves
- * too smoothly for a kinematic beat on every click. The floor is one click below the measured figure.
+ * model reaches, stated": the shipped model 9a2a7748388d reaches 10 of 48 clicks (20.8 %, 17 kinematic beats in
+ * 480 frames), which is near chance (17 beats cover a click's 5-frame window with probability
+ * 1 - (1 - 5/480)^17 = 16 %). The same weights at 10 steps without prompt grounding (c395f5041d35) reached 7,
+ * the previous model 2d0f88945ca3 11, its parent b42565589f03 7, the model without a trained slot 4. It follows
+ * a held-out dancer's own beats (BAS 0.359 vs 0.248 masked, results/metrics.md) but not a click track (0.237 vs
+ * 0.245), and it moves too smoothly for a kinematic beat on every click. The floor is one click below the
+ * measured figure.
  */
-const ALIGNED_SHARE_MIN = 6 / 48;
+const ALIGNED_SHARE_MIN = 9 / 48;
 const BEAT_TOLERANCE_FRAMES = 2;
 /** How far the audio clock and the playhead may be apart after a scrub and after pause/resume. */
 const SYNC_TOLERANCE_S = 0.05;

@@ -58,11 +58,16 @@ def _vectors(args: argparse.Namespace) -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
-    from .export import DEFAULT_OUT, export_model
+    from .export import DEFAULT_OUT, export_model, reexport_model
     from .train import TRAIN_ROOT
 
-    checkpoint = Path(args.checkpoint) if args.checkpoint else TRAIN_ROOT / "budget"
-    path = export_model(checkpoint, Path(args.out) if args.out else DEFAULT_OUT)
+    out = Path(args.out) if args.out else DEFAULT_OUT
+    if args.from_model:
+        if args.checkpoint:
+            raise SystemExit("amd export: give --checkpoint or --from-model, not both")
+        path = reexport_model(Path(args.from_model), out)
+    else:
+        path = export_model(Path(args.checkpoint) if args.checkpoint else TRAIN_ROOT / "budget", out)
     print(f"exported {path}")
     return 0
 
@@ -138,6 +143,11 @@ def main(argv: list[str] | None = None) -> int:
     se = sub.add_parser("export", help="export a checkpoint to the content-addressed model folder (ONNX)")
     se.add_argument("--checkpoint", default=None, help="training out folder (default .cache/train/budget)")
     se.add_argument("--out", default=None, help="models root (default models/)")
+    se.add_argument(
+        "--from-model",
+        default=None,
+        help="an exported model folder: the same files under this code's sampling and grounding defaults",
+    )
     se.set_defaults(func=_export)
 
     sg = sub.add_parser("generate", help="generate a clip from prompts with the exported ONNX model (no torch)")

@@ -22,13 +22,16 @@ Files written (all hashed in manifest.json):
                   "sampling" {steps, eta, w, variant}: the defaults every generator uses (amd.core.sampler's
                   DEFAULT_*); "reference": real-data figures the studio's per-seam readout compares against
                   (`reference_figures`).
+                  "grounding" {nearest, temperature, keep}: how a prompt's embedding is pulled toward the bank's
+                  captions before the networks see it (amd.vocabulary.ground; only with vocabulary.json).
   ../current.json {"version": ...}: the version last exported into this models root (the one served by default).
 
 The version is the first 12 hex digits of a sha256 over the files' sha256s, the data key, the opset and the
-sampling defaults (not local paths), so the same checkpoint exports to the same directory name and a CDN can
-serve it unchanged. The manifest's "evaluation" (written later by `amd evaluate`) is not part of the name.
+sampling and grounding defaults (not local paths), so the same checkpoint exports to the same directory name
+and a CDN can serve it unchanged. The manifest's "evaluation" (written later by `amd evaluate`) is not part of the name.
 Export writes into a temporary directory next to the target and renames it; an existing version directory is
-never overwritten (same files: it is returned as is; anything else is refused).
+never overwritten (same files: it is returned as is; anything else is refused). `reexport_model` (`amd export
+--from-model DIR`) gives an exported model this code's sampling and grounding defaults as a new version.
 
 `check_model_dir(path)` is the loader's gate (RELIABILITY.md M1-M3): every manifest hash and size must match
 the bytes, no ONNX file may use external data (refused from the proto alone, the external path is never
@@ -144,7 +147,26 @@ def check_model_dir(path: Path | str) -> dict[str, Any]:
     for name in files:
         if name.endswith(".onnx"):
             check_onnx(path / name)
+    if "grounding" in manifest:
+        check_grounding(manifest["grounding"], VOCABULARY_FILE in files, manifest_path)
     return manifest
+
+
+def check_grounding(g: Any, has_vocabulary: bool, where: Path) -> None:
+    """The manifest's "grounding" needs the vocabulary's bank and sane parameters (amd.vocabulary.ground)."""
+    if not has_vocabulary:
+        raise ValueError(f"{where}: grounding is set but {VOCABULARY_FILE} is not listed")
+    ok = (
+        isinstance(g, dict)
+        and set(g) == {"nearest", "temperature", "keep"}
+        and type(g["nearest"]) is int
+        and g["nearest"] >= 1
+        and all(type(g[k]) in (int, float) for k in ("temperature", "keep"))
+        and g["temperature"] > 0
+        and 0 <= g["keep"] <= 1
+    )
+    if not ok:
+        raise ValueError(f"{where}: grounding must be {{nearest: int >= 1, temperature: > 0, keep: 0..1}}, got {g!r}")
 
 
 # ----------------------------------------------------------------------------- reference figures
@@ -389,42 +411,82 @@ def export_model(
             "flops_per_step": {"frames": dcfg.max_frames, "batch": 2, **flops},
             "opset": OPSET,
             "denoiser_io": {"inputs": list(DENOISER_INPUTS), "outputs": ["x0_uncond", "x0_cond"]},
-            "sampling": {"steps": DEFAULT_STEPS, "eta": DEFAULT_ETA, "w": DEFAULT_W, "variant": DEFAULT_VARIANT},
+            **generation_defaults(files),
             "reference": reference_figures(prepared),
             "vocabulary": vocabulary_summary(vocab),
         }
-        # the files and the sampling defaults fix what a generator produces; local paths must not change the name
-        keyed = {
-            "files": {k: v["sha256"] for k, v in files.items()},
-            "data": ckpt.get("data_key"),
-            "opset": OPSET,
-            "sampling": body["sampling"],
-        }
-        digest = hashlib.sha256(json.dumps(keyed, sort_keys=True).encode()).hexdigest()
-        version = version or digest[:12]
-        if Path(version).name != version or version.startswith("."):
-            raise ValueError(f"version {version!r} is not a plain directory name")
-        manifest = {"version": version, **body}
-        (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1) + "\n")
-        check_model_dir(tmp)
+        return _publish(tmp, body, out_root, version)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp)
 
-        target = out_root / version
-        if not target.exists():
-            try:
-                os.rename(tmp, target)  # atomic; fails if another export created it meanwhile
-                write_current(out_root, version)
-                return target
-            except OSError:
-                if not target.exists():
-                    raise
+
+def generation_defaults(files: dict[str, Any]) -> dict[str, Any]:
+    """The manifest's "sampling" (amd.core.sampler's DEFAULT_*) and, with a vocabulary, its "grounding"
+    (amd.vocabulary.GROUNDING): with the files they fix what a generator produces."""
+    from .vocabulary import GROUNDING
+
+    out: dict[str, Any] = {
+        "sampling": {"steps": DEFAULT_STEPS, "eta": DEFAULT_ETA, "w": DEFAULT_W, "variant": DEFAULT_VARIANT}
+    }
+    if VOCABULARY_FILE in files:
+        out["grounding"] = dict(GROUNDING)
+    return out
+
+
+def _publish(tmp: Path, body: dict[str, Any], out_root: Path, version: str | None) -> Path:
+    """Name the version, write tmp/manifest.json, rename tmp to out_root/<version> (never over other content)."""
+    files = body["files"]
+    # the files and the generation defaults fix what a generator produces; local paths must not change the name
+    keyed = {
+        "files": {k: v["sha256"] for k, v in files.items()},
+        "data": body["data"]["prepared_key"],
+        "opset": body["opset"],
+        "sampling": body["sampling"],
+    }
+    if "grounding" in body:
+        keyed["grounding"] = body["grounding"]
+    digest = hashlib.sha256(json.dumps(keyed, sort_keys=True).encode()).hexdigest()
+    version = version or digest[:12]
+    if Path(version).name != version or version.startswith("."):
+        raise ValueError(f"version {version!r} is not a plain directory name")
+    manifest = {"version": version, **body}
+    (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1) + "\n")
+    check_model_dir(tmp)
+
+    target = out_root / version
+    if not target.exists():
         try:
-            same = check_model_dir(target).get("files") == files
-        except (OSError, ValueError) as e:
-            raise FileExistsError(f"{target} exists and fails its check ({e}); it is never overwritten") from e
-        if not same:
-            raise FileExistsError(f"{target} exists with other content; it is never overwritten")
-        write_current(out_root, version)
-        return target
+            os.rename(tmp, target)  # atomic; fails if another export created it meanwhile
+            write_current(out_root, version)
+            return target
+        except OSError:
+            if not target.exists():
+                raise
+    try:
+        same = check_model_dir(target).get("files") == files
+    except (OSError, ValueError) as e:
+        raise FileExistsError(f"{target} exists and fails its check ({e}); it is never overwritten") from e
+    if not same:
+        raise FileExistsError(f"{target} exists with other content; it is never overwritten")
+    write_current(out_root, version)
+    return target
+
+
+def reexport_model(model_dir: Path | str, out_root: Path | str = DEFAULT_OUT, version: str | None = None) -> Path:
+    """An exported model under this code's generation defaults (`generation_defaults`): the same files, byte for
+    byte, and the same manifest but for "sampling", "grounding", "reexported_from" and no "evaluation" (the
+    figures belong to the old defaults), as a new version. No checkpoint needed; the files are checked first."""
+    model_dir, out_root = Path(model_dir), Path(out_root)
+    manifest = check_model_dir(model_dir)
+    out_root.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=".export-", dir=out_root))
+    try:
+        for name in manifest["files"]:
+            shutil.copyfile(model_dir / name, tmp / name)
+        body = {k: v for k, v in manifest.items() if k not in ("version", "evaluation", "sampling", "grounding")}
+        body.update(generation_defaults(manifest["files"]), reexported_from=manifest["version"])
+        return _publish(tmp, body, out_root, version)
     finally:
         if tmp.exists():
             shutil.rmtree(tmp)

@@ -56,7 +56,7 @@ from .core.timeline import (
 from .data.corpus import REPO_ROOT
 from .export import VOCABULARY_FILE, check_model_dir
 from .text_encoder import TextEncoder
-from .vocabulary import bank_array, understand
+from .vocabulary import bank_array, grounded, understand
 
 __all__ = [
     "GenerationError",
@@ -221,9 +221,14 @@ class Models:
     n_music: int
     vocabulary: dict | None = None  # vocabulary.json when the export has it (hash-checked with the rest)
     vocabulary_bank: np.ndarray | None = None  # its int8 caption bank, decoded once
+    grounding: dict | None = None  # the manifest's (amd.vocabulary.ground); None: the networks see MiniLM's
 
     def denoise(self) -> BatchDenoiser:
         return ort_denoiser(self.denoiser, self.n_music)
+
+    def model_text(self, raw: np.ndarray) -> np.ndarray:
+        """The embeddings the denoiser and E_D see, from the prompts' MiniLM embeddings (grounded if so exported)."""
+        return grounded(raw, self.vocabulary_bank, self.grounding)
 
 
 def _session(path: Path, threads: int) -> ort.InferenceSession:
@@ -272,6 +277,7 @@ def load_models(model_dir: Path | str, threads: int = 1, text: TextEncoder | Non
         n_music=int(d["n_music"]),
         vocabulary=vocabulary,
         vocabulary_bank=bank,
+        grounding=manifest.get("grounding"),
     )
 
 
@@ -321,7 +327,7 @@ def suggest_durations(models: Models, prompts: list[str]) -> list[dict]:
             raise GenerationError("prompt_empty", f"prompt {i} is empty: describe the motion in words")
     if not prompts:
         return []
-    (logits,) = models.duration.run(["logits"], {"text": models.text.encode(prompts)})
+    (logits,) = models.duration.run(["logits"], {"text": models.model_text(models.text.encode(prompts))})
     z = logits.astype(np.float64)
     z -= z.max(axis=1, keepdims=True)
     probs = np.exp(z)
@@ -406,7 +412,8 @@ def generate_clip(
         )
     prev = _prev_array(models, prev_features)
     strings = texts_needed(spec)
-    texts = dict(zip(strings, models.text.encode(strings), strict=True))
+    raw = models.text.encode(strings)
+    texts = dict(zip(strings, models.model_text(raw), strict=True))
 
     def on_step(i: int, t: int, x0: np.ndarray, x: np.ndarray) -> None:
         if should_cancel is not None and should_cancel():
@@ -419,7 +426,7 @@ def generate_clip(
     features = to_features(timeline.clip, models.mean, models.std)
     joints = features_to_joints(features)
     segments = timeline.segments
-    understood = understand_prompts(models, [seg["prompt"] for seg in segments], texts)
+    understood = understand_prompts(models, [seg["prompt"] for seg in segments], dict(zip(strings, raw, strict=True)))
     if understood is not None:
         segments = [{**seg, "understanding": u} for seg, u in zip(segments, understood, strict=True)]
     return {

@@ -579,7 +579,16 @@ def _vocabulary_doc(takes: list[dict], embed: Callable[[list[str]], np.ndarray])
     similarities do not depend on the BLAS build's summation order, and a port is held to the reference's own
     numbers rather than to its rounding.
     """
-    from .vocabulary import VOTE, bank_array, build_vocabulary, known_prompts, read_prompt_list, understand
+    from .vocabulary import (
+        GROUNDING,
+        VOTE,
+        bank_array,
+        build_vocabulary,
+        ground,
+        known_prompts,
+        read_prompt_list,
+        understand,
+    )
 
     sub = _vocabulary_takes(takes)
     outside = read_prompt_list()
@@ -610,12 +619,14 @@ def _vocabulary_doc(takes: list[dict], embed: Callable[[list[str]], np.ndarray])
                 "order": order.tolist(),
                 "similarities": [float(sims[i]) for i in order],
                 "understanding": understand(vocab, emb, bank_q),
+                "grounded": ground(emb, bank_q, **GROUNDING).tolist(),
             }
         )
     return {
-        "contract": "model_export/amd/vocabulary.py (understand, similarities, badge)",
+        "contract": "model_export/amd/vocabulary.py (understand, similarities, badge, ground)",
         "tolerance": VOCABULARY_TOLERANCE,
         "embedding_grid": VOCABULARY_GRID,
+        "grounding": GROUNDING,
         "vocabulary": vocab,
         "cases": cases,
     }
@@ -630,6 +641,10 @@ def _same_vocabulary(old: dict, new: dict) -> bool:
         if ov["card"] != nv["card"] or ov["bank"]["captions"] != nv["bank"]["captions"]:
             return False
         if [(c["kind"], c["prompt"]) for c in old["cases"]] != [(c["kind"], c["prompt"]) for c in new["cases"]]:
+            return False
+        if old.get("grounding") != new["grounding"]:
+            return False
+        if any(set(o) != set(n) for o, n in zip(old["cases"], new["cases"], strict=True)):
             return False
         if any(abs(ov["thresholds"][k] - nv["thresholds"][k]) > 2e-6 for k in ("known", "unknown")):
             return False

@@ -18,6 +18,14 @@ amd.text_encoder), so the studio can repeat it in the page from one file, `vocab
   "known" calls on the even half are >= 99 % right; t_unknown the highest threshold that still leaves >= 95 %
   of the even half's known prompts at or above it (so few real requests are called unknown). If the two
   cross, both sit at the midpoint and there is no "unsure" band.
+- **Grounding** of a prompt (what the denoiser and E_D see, when the manifest names it): the prompt's embedding
+  pulled halfway toward the softmax-weighted mean of its nearest bank captions (`ground`). The networks were
+  trained on the bank's captions only; a phrasing they never saw lands between them in MiniLM's space, and
+  the pull brings it back to where the training captions of the same action lie. Measured on the shipped
+  model c395f5041d35, 352 test windows, content accuracy of seen captions / held-out phrasings (loss):
+  none 0.781 / 0.665 (14.9 %); top-1 snap 0.773 / 0.716 (7.4 %); 5 nearest, temperature 0.05, keep 0.3, 0.4,
+  0.5: 0.795 / 0.727, 0.795 / 0.724, 0.795 / 0.730 (8.2 %); keep 0.7: 0.793 / 0.699; 10 nearest keep 0.5:
+  0.790 / 0.724; 20 nearest: 0.787 / 0.713; temperature 0.1: 0.787 / 0.722.
 """
 
 from __future__ import annotations
@@ -26,6 +34,7 @@ import base64
 import json
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -36,6 +45,8 @@ TARGET_KNOWN_KEPT = 0.95
 EXAMPLES_PER_CONTENT = 3
 BADGES = ("known", "unsure", "unknown")
 FPS = 20
+# `ground`'s parameters (the manifest's "grounding"), measured in the module doc
+GROUNDING: dict[str, Any] = {"nearest": 5, "temperature": 0.05, "keep": 0.5}
 OUTSIDE_PROMPTS = Path(__file__).resolve().parents[2] / "testdata" / "prompts" / "outside_corpus.txt"
 
 Embed = Callable[[list[str]], np.ndarray]
@@ -206,6 +217,26 @@ def bank_array(vocab: dict) -> np.ndarray:
     bank = vocab["bank"]
     raw = np.frombuffer(base64.b64decode(bank["int8_base64"]), dtype=np.int8)
     return raw.reshape(len(bank["captions"]), bank["dim"])
+
+
+def ground(prompt_emb: np.ndarray, bank_q: np.ndarray, nearest: int, temperature: float, keep: float) -> np.ndarray:
+    """(E,) float64 unit vector: keep e + (1 - keep) m / |m|, normalised, where m is the mean of the `nearest` bank
+    captions of highest similarity s (int8 / 127, ties in bank order) weighted by exp((s - s_max) / temperature)."""
+    e = np.asarray(prompt_emb, dtype=np.float64)
+    sims = similarities(bank_q, e).astype(np.float64)
+    order = np.argsort(-sims, kind="stable")[:nearest]
+    w = np.exp((sims[order] - sims[order[0]]) / temperature)
+    m = (w / w.sum()) @ (bank_q[order].astype(np.float64) / 127)
+    g = keep * e + (1 - keep) * m / np.linalg.norm(m)
+    return g / np.linalg.norm(g)
+
+
+def grounded(embeddings: np.ndarray, bank_q: np.ndarray | None, grounding: dict | None) -> np.ndarray:
+    """(n, E) float32: every row through `ground` with the manifest's parameters; unchanged without grounding."""
+    e = np.asarray(embeddings, dtype=np.float32)
+    if grounding is None or bank_q is None:
+        return e
+    return np.stack([ground(row, bank_q, **grounding) for row in e]).astype(np.float32) if len(e) else e
 
 
 def understand(vocab: dict, prompt_emb: np.ndarray, bank_q: np.ndarray | None = None) -> dict:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import shutil
 from pathlib import Path
@@ -29,9 +30,11 @@ from amd.export import (  # noqa: E402
     export_model,
     file_entry,
     guided_step_module,
+    reexport_model,
 )
 from amd.model import Denoiser, DenoiserConfig, DurationConfig, DurationNet  # noqa: E402
 from amd.tiny_model import write_checkpoint  # noqa: E402
+from amd.vocabulary import GROUNDING  # noqa: E402
 from onnx import numpy_helper  # noqa: E402
 
 
@@ -131,7 +134,73 @@ def test_an_export_without_vocabulary_still_loads(exported, tmp_path):
     manifest = json.loads((copy / "manifest.json").read_text())
     del manifest["files"]["vocabulary.json"], manifest["vocabulary"]
     (copy / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(ValueError, match="grounding is set but vocabulary.json is not listed"):
+        check_model_dir(copy)  # grounding needs the bank
+    del manifest["grounding"]  # older exports have neither
+    (copy / "manifest.json").write_text(json.dumps(manifest))
     assert "vocabulary.json" not in check_model_dir(copy)["files"]
+
+
+@pytest.mark.parametrize(
+    "grounding",
+    [{"nearest": 0, "temperature": 0.05, "keep": 0.5}, {"nearest": 5, "temperature": 0, "keep": 0.5},
+     {"nearest": 5, "temperature": 0.05, "keep": 1.5}, {"nearest": 5.0, "temperature": 0.05, "keep": 0.5},
+     {"nearest": 5, "temperature": 0.05}, "5 nearest"],
+)  # fmt: skip
+def test_bad_grounding_parameters_are_refused(exported, tmp_path, grounding):
+    _, path = exported
+    copy = tmp_path / "m"
+    shutil.copytree(path, copy)
+    manifest = json.loads((copy / "manifest.json").read_text())
+    manifest["grounding"] = grounding
+    (copy / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(ValueError, match="grounding must be"):
+        check_model_dir(copy)
+
+
+def test_the_manifest_grounds_prompts_and_names_the_version_by_it(exported):
+    _, path = exported
+    manifest = check_model_dir(path)
+    assert manifest["grounding"] == GROUNDING
+    keyed = {
+        "files": {k: v["sha256"] for k, v in manifest["files"].items()},
+        "data": manifest["data"]["prepared_key"],
+        "opset": manifest["opset"],
+        "sampling": manifest["sampling"],
+        "grounding": manifest["grounding"],
+    }
+    assert hashlib.sha256(json.dumps(keyed, sort_keys=True).encode()).hexdigest()[:12] == path.name
+
+
+def test_from_model_reexports_the_same_files_under_this_codes_defaults(exported, tmp_path, monkeypatch):
+    _, path = exported
+    # an older export: 10 steps and no grounding, with evaluation figures of its own
+    old_root = tmp_path / "old"
+    old = old_root / "oldversion000"
+    shutil.copytree(path, old)
+    manifest = json.loads((old / "manifest.json").read_text())
+    del manifest["grounding"]
+    manifest.update(version="oldversion000", sampling={**manifest["sampling"], "steps": 10}, evaluation={"x": 1})
+    (old / "manifest.json").write_text(json.dumps(manifest, indent=1) + "\n")
+
+    out = tmp_path / "models"
+    assert cli_main(["export", "--from-model", str(old), "--out", str(out)]) == 0
+    new = out / json.loads((out / "current.json").read_text())["version"]
+    got = check_model_dir(new)
+    assert new.name == path.name  # the same files under the same defaults: the version a fresh export names
+    assert got["reexported_from"] == "oldversion000" and "evaluation" not in got
+    assert got["sampling"]["steps"] == DEFAULT_STEPS and got["grounding"] == GROUNDING
+    assert got["files"] == manifest["files"]
+    for name in manifest["files"]:
+        assert (new / name).read_bytes() == (old / name).read_bytes(), name
+    assert json.loads((old / "manifest.json").read_text())["evaluation"] == {"x": 1}, "the source is untouched"
+    # other defaults, another version; a damaged source is refused before anything is written
+    monkeypatch.setitem(GROUNDING, "keep", 0.25)
+    assert reexport_model(old, out).name != path.name
+    (old / "stats.json").write_text("{}\n")
+    with pytest.raises(ValueError, match="stats.json: bytes mismatch"):
+        reexport_model(old, tmp_path / "none")
+    assert not (tmp_path / "none" / "current.json").exists()
 
 
 def test_denoiser_runs_a_batch_and_each_item_equals_its_own_call(exported):

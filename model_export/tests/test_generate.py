@@ -34,7 +34,7 @@ from amd.generate import (
 from amd.model import Denoiser, DenoiserConfig
 from amd.text_encoder import TextEncoder
 from amd.tiny_model import make_tiny_model, write_checkpoint
-from amd.vocabulary import understand
+from amd.vocabulary import GROUNDING, ground, understand
 
 TESTDATA = Path(__file__).resolve().parents[2] / "testdata"
 WALK, WAVE = "a person walks forward", "then waves with the right hand"
@@ -108,7 +108,7 @@ def test_ort_generation_matches_the_torch_denoiser_within_1mm(models, tmp_path):
         return u.numpy(), cc.numpy()
 
     strings = [WALK, WAVE, f"{WALK}, then {WAVE}"]
-    texts = dict(zip(strings, models.text.encode(strings), strict=True))
+    texts = dict(zip(strings, models.model_text(models.text.encode(strings)), strict=True))
     for spec in (two_blocks(models, "I"), {**two_blocks(models, "F"), "music": _click_music(3.0)}):
         joints = []
         for denoise in (ort_denoiser(models.denoiser, models.n_music), torch_denoise):
@@ -135,7 +135,7 @@ def test_music_changes_the_clip_and_a_spec_without_music_is_the_clip_of_before(m
     spec = two_blocks(models, "F")  # F: the inpainting pass gets music too
     plain = generate_clip(models, spec)
     strings = [WALK, WAVE, f"{WALK}, then {WAVE}"]
-    texts = dict(zip(strings, models.text.encode(strings), strict=True))
+    texts = dict(zip(strings, models.model_text(models.text.encode(strings)), strict=True))
     before = generate_timeline(_without_music(models.denoise()), models.shape, models.sampling, spec, texts)
     assert plain["features"] == np.round(to_features(before.clip, models.mean, models.std), 6).tolist()  # bit for bit
     music = _click_music(4.4)
@@ -217,7 +217,7 @@ def test_duration_suggestions_are_the_duration_networks_argmax(models):
     assert (DURATION_MIN_UNITS, DURATION_UNIT_FRAMES) == (MIN_UNITS, UNIT_FRAMES)
     prompts = [WALK, WAVE, "a person jumps", "someone bows slowly"]
     got = suggest_durations(models, prompts)
-    (logits,) = models.duration.run(["logits"], {"text": models.text.encode(prompts)})
+    (logits,) = models.duration.run(["logits"], {"text": models.model_text(models.text.encode(prompts))})
     for g, row in zip(got, logits, strict=True):
         assert len(g["probs"]) == 40 and abs(sum(g["probs"]) - 1) < 1e-4
         assert g["seconds"] == (int(np.argmax(row)) + 10) * 4 / 20 and 2.0 <= g["seconds"] <= 9.8
@@ -287,15 +287,31 @@ def test_each_segment_says_what_the_model_understood_from_the_generations_embedd
     assert len(swim["nearest"]) == 5 and swim["similarity"] == swim["nearest"][0]["similarity"]
 
 
+def test_the_networks_see_the_grounded_embedding_the_understanding_minilms(models):
+    assert models.grounding == GROUNDING
+    raw = models.text.encode([SWIM])
+    seen = models.model_text(raw)
+    assert np.allclose(seen[0], ground(raw[0], models.vocabulary_bank, **GROUNDING), atol=1e-6)
+    assert float(seen[0] @ raw[0]) < 0.99  # a prompt far from the bank is moved
+    spec = build_spec(models.version, [SWIM], [2.0], None, 4)
+    ungrounded = dataclasses.replace(models, grounding=None)
+    a, b = generate_clip(models, spec), generate_clip(ungrounded, spec)
+    # the tiny random model hears its text faintly: 4e-5 at most, against 6-decimal rounding of the clip
+    assert np.abs(np.asarray(a["features"]) - np.asarray(b["features"])).max() > 1e-5
+    assert a["segments"][0]["understanding"] == b["segments"][0]["understanding"]
+    assert suggest_durations(models, [SWIM])[0]["probs"] != suggest_durations(ungrounded, [SWIM])[0]["probs"]
+
+
 def test_a_model_exported_without_vocabulary_generates_without_understanding(model_dir, tmp_path):
     copy = tmp_path / "old"
     shutil.copytree(model_dir, copy)
     (copy / "vocabulary.json").unlink()
     manifest = json.loads((copy / "manifest.json").read_text())
-    del manifest["files"]["vocabulary.json"], manifest["vocabulary"]
+    del manifest["files"]["vocabulary.json"], manifest["vocabulary"], manifest["grounding"]
     (copy / "manifest.json").write_text(json.dumps(manifest))
     old = load_models(copy)
     assert old.vocabulary is None and understand_prompts(old, [WALK]) is None
+    assert old.grounding is None and np.array_equal(old.model_text(old.text.encode([SWIM])), old.text.encode([SWIM]))
     clip = generate_clip(old, build_spec(old.version, [WALK], [2.0], None, 0))
     assert set(clip["segments"][0]) == {"prompt", "start", "end"}
 

@@ -14,6 +14,8 @@ from amd.vocabulary import (
     build_vocabulary,
     caption_bank,
     choose_thresholds,
+    ground,
+    grounded,
     known_prompts,
     quantise,
     read_prompt_list,
@@ -98,6 +100,32 @@ def test_understanding_votes_content_and_style_over_the_nearest_and_badges_by_si
     assert u["nearest"][0]["caption"] == "a person dances salsa" and u["similarity"] == pytest.approx(1.0, abs=0.01)
     assert u["content"] == "dance" and u["style"] == "salsa" and u["badge"] == "known"
     assert len(u["nearest"]) == 4  # fewer captions than NEAREST: all of them
+
+
+def test_grounding_pulls_a_prompt_toward_its_nearest_captions_by_the_rule():
+    rng = np.random.default_rng(2)
+    bank_q = quantise(_unit(rng, 6))
+    b = bank_q.astype(np.float64) / 127
+    e = _unit(rng, 1)[0] * 0.2 + b[4] / np.linalg.norm(b[4])  # near caption 4
+    e /= np.linalg.norm(e)
+    g = ground(e, bank_q, nearest=2, temperature=0.05, keep=0.5)
+    s = b @ e
+    top = np.argsort(-s)[:2]
+    assert top[0] == 4
+    w = np.exp((s[top] - s[top[0]]) / 0.05)
+    m = (w / w.sum()) @ b[top]
+    want = 0.5 * e + 0.5 * m / np.linalg.norm(m)
+    assert np.allclose(g, want / np.linalg.norm(want), atol=1e-6)
+    assert np.linalg.norm(g) == pytest.approx(1.0) and (b @ g)[4] > s[4]  # closer to the caption it is near
+    # keep 1: the prompt as it is; keep 0, one neighbour, the caption itself
+    assert np.allclose(ground(e, bank_q, 1, 0.05, 1.0), e)
+    assert np.allclose(ground(e, bank_q, 1, 0.05, 0.0), b[4] / np.linalg.norm(b[4]))
+    # rows: float32, and unchanged without a grounding or a bank
+    rows = np.stack([e, -e]).astype(np.float32)
+    out = grounded(rows, bank_q, {"nearest": 2, "temperature": 0.05, "keep": 0.5})
+    assert out.dtype == np.float32 and np.allclose(out[0], g, atol=1e-6)
+    assert np.array_equal(grounded(rows, None, {"nearest": 2, "temperature": 0.05, "keep": 0.5}), rows)
+    assert np.array_equal(grounded(rows, bank_q, None), rows)
 
 
 def test_outside_prompts_are_enough_distinct_and_never_training_captions():

@@ -11,7 +11,9 @@ optionally "music"} (already validated against limits.json; `plan_units` re-chec
 "music" is amd.core.music's rule 1, the track to dance to). The model shape:
 P = prev_frames, max_frames, frames_per_token, D = n_features (263). Sampling: steps, eta, w, variant
 (manifest.json "sampling"). texts: prompt string -> embedding (E floats, 384 for MiniLM), for every string of
-`texts_needed(spec)`. Optionally the user's previous motion for block 0 (normalised, (n, D), n >= 1).
+`texts_needed(spec)`: the embedding the networks see, MiniLM's grounded in the caption bank where the manifest
+has "grounding" (amd.vocabulary.ground; web/src/vocab/vocabulary.ts ground). Optionally the user's previous
+motion for block 0 (normalised, (n, D), n >= 1).
 
 1. Frames. Block i has frames_i = round(duration_s * FPS) (FPS = 20; the 0.2 s step makes it a multiple of 4,
    never a tie). Each must be a multiple of frames_per_token and >= MIN_BLOCK_FRAMES, else "invalid_spec".

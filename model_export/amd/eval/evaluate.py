@@ -193,9 +193,13 @@ class Generator:
         self.segments = 0  # segment-passes sampled (for the timing line)
         self.seconds = 0.0
 
-    def texts(self, strings: Sequence[str]) -> dict[str, np.ndarray]:
+    def texts(self, strings: Sequence[str], raw: bool = False) -> dict[str, np.ndarray]:
+        """string -> the embedding the networks see (grounded as the manifest says), or MiniLM's with raw."""
         uniq = list(dict.fromkeys(strings))
-        return dict(zip(uniq, self.cache.get_many(uniq), strict=True)) if uniq else {}
+        if not uniq:
+            return {}
+        e = self.cache.get_many(uniq)
+        return dict(zip(uniq, e if raw else self.model.model_text(e), strict=True))
 
     def timelines(self, specs: list[dict], previous: list[Timeline | None] | None = None) -> list[Timeline]:
         texts = self.texts([s for spec in specs for s in texts_needed(spec)])
@@ -325,7 +329,7 @@ def duration_figures(model: ExportedModel, data: EvalData, text: dict[str, np.nd
             caps += t["captions"]
             target += [c] * len(t["captions"])
             groups += [t["content"]] * len(t["captions"])
-    pred = DurationModel(model).predict(np.stack([text[c] for c in caps]))
+    pred = DurationModel(model).predict(model.model_text(np.stack([text[c] for c in caps])))
     m = accuracy(pred, np.array(target))
     b = accuracy(baseline_predict(table, groups, overall), np.array(target))
     return {
@@ -365,7 +369,7 @@ class Context:
     def text_of(self, prompts: list[str]) -> np.ndarray:
         missing = [p for p in prompts if p not in self.all_text]
         if missing:
-            self.all_text.update(self.generator().texts(missing))
+            self.all_text.update(self.generator().texts(missing, raw=True))
         return np.stack([self.all_text[p] for p in prompts])
 
 
@@ -397,7 +401,7 @@ def setup(
     ckpt = Path(checkpoint) if checkpoint else TRAIN_ROOT / str(model.manifest.get("config", {}).get("name", ""))
     denoise = make_denoiser(model, backend, threads, ckpt, say)
     ctx = Context(model, data, ev, denoise, {}, embedding_cache)
-    ctx.all_text = ctx.generator().texts(data.captions)
+    ctx.all_text = ctx.generator().texts(data.captions, raw=True)  # the evaluator's text side: MiniLM's
     return ctx
 
 

@@ -31,6 +31,7 @@ import numpy as np
 
 from ..core.skeleton import FPS
 from ..core.timeline import Conditioning, ModelShape, Sampling
+from ..vocabulary import bank_array, grounded
 
 TORCH_PARITY = 1e-4
 
@@ -45,12 +46,20 @@ class ExportedModel:
     mean: np.ndarray  # (263,) float64
     std: np.ndarray
     n_music: int
+    bank: np.ndarray | None = None  # vocabulary.json's int8 caption bank, when the manifest grounds prompts
+    grounding: dict | None = None
+
+    def model_text(self, raw: np.ndarray) -> np.ndarray:
+        """The embeddings the networks see (amd.generate.Models.model_text)."""
+        return grounded(raw, self.bank, self.grounding)
 
 
 def load_exported(model_dir: Path) -> ExportedModel:
-    from ..export import check_model_dir
+    from ..export import VOCABULARY_FILE, check_model_dir
 
     manifest = check_model_dir(model_dir)
+    grounding = manifest.get("grounding")
+    bank = bank_array(json.loads((model_dir / VOCABULARY_FILE).read_text())) if grounding else None
     d = manifest["denoiser"]
     stats = json.loads((model_dir / "stats.json").read_text())
     return ExportedModel(
@@ -62,6 +71,8 @@ def load_exported(model_dir: Path) -> ExportedModel:
         mean=np.asarray(stats["mean"], dtype=np.float64),
         std=np.asarray(stats["std"], dtype=np.float64),
         n_music=int(d.get("n_music", 0)),
+        bank=bank,
+        grounding=grounding,
     )
 
 

@@ -53,7 +53,7 @@ def timeline_generate(models: Any, batch: int = 32) -> Generate:
 
     def generate(specs: list[dict]) -> list[np.ndarray]:
         strings = list(dict.fromkeys(b["prompt"] for s in specs for b in s["blocks"]))
-        texts = dict(zip(strings, models.text.encode(strings), strict=True))
+        texts = dict(zip(strings, models.model_text(models.text.encode(strings)), strict=True))
         out: list[np.ndarray] = []
         for i in range(0, len(specs), batch):
             tls = generate_timelines(models.denoise(), models.shape, models.sampling, specs[i : i + batch], texts)

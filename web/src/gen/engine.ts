@@ -16,6 +16,7 @@ import {
 } from '../core/timeline';
 import { fetchModelFiles, fetchModelsIndex, type FetchFn, type ModelCache } from './modelFiles';
 import { buildModels, configureOrt, type LoadedModels, type SegmentCondition } from './models';
+import { ground } from '../vocab/vocabulary';
 import {
   GenerationError,
   type Clip,
@@ -162,10 +163,13 @@ export class GenerationEngine {
     return this.models;
   }
 
+  /** The embedding the networks see: MiniLM's, grounded in the caption bank where the manifest says so. */
   private async embed(text: string): Promise<Float32Array> {
     let v = this.embeddings.get(text);
     if (v === undefined) {
-      v = await this.need().embedder.embed(text);
+      const m = this.need();
+      const raw = await m.embedder.embed(text);
+      v = m.grounding === null ? raw : ground(m.grounding.vocabulary, raw, m.grounding.params);
       this.embeddings.set(text, v);
     }
     return v;

@@ -6,7 +6,7 @@ import { parseSkeleton, type Skeleton } from '../core/skeleton';
 import type { ModelOutput } from '../core/sampler';
 import { PromptEmbedder, EMBEDDING_DIM } from '../text/embed';
 import { PromptTokenizer } from '../text/tokenizer';
-import { parseVocabulary, type Vocabulary } from '../vocab/vocabulary';
+import { type Grounding, parseVocabulary, type Vocabulary } from '../vocab/vocabulary';
 import type { ModelFileBytes, ModelFileName, ModelsIndex } from './modelFiles';
 import { GenerationError, type DurationSuggestion, type SamplingDefaults } from './types';
 
@@ -221,6 +221,27 @@ export interface LoadedModels {
   denoiser: DenoiserStep;
   /** What the model knows (vocabulary.json), or null: an older export, or a file that does not parse. */
   vocabulary: Vocabulary | null;
+  /** The manifest's "grounding" with the vocabulary it needs, or null: the networks see MiniLM's embedding. */
+  grounding: { vocabulary: Vocabulary; params: Grounding } | null;
+}
+
+/** manifest.grounding (amd.export.check_grounding's rules), or null when the manifest has none. */
+export function readGrounding(manifest: Record<string, unknown>): Grounding | null {
+  const g = manifest['grounding'];
+  if (g === undefined) return null;
+  if (!isRecord(g)) mismatch('"grounding" must be an object');
+  const { nearest, temperature, keep } = g;
+  if (
+    typeof nearest !== 'number' ||
+    !Number.isInteger(nearest) ||
+    nearest < 1 ||
+    typeof temperature !== 'number' ||
+    !(temperature > 0) ||
+    typeof keep !== 'number' ||
+    !(keep >= 0 && keep <= 1)
+  )
+    mismatch('grounding must be {nearest: integer >= 1, temperature: > 0, keep: 0..1}');
+  return { nearest, temperature, keep };
 }
 
 // Prompt feedback is an aid, not a need: a vocabulary that does not parse leaves generation working and
@@ -266,6 +287,16 @@ export async function buildModels(index: ModelsIndex, files: ModelFileBytes): Pr
     await DurationNet.create(files['duration.onnx']),
     await DenoiserStep.create(files['denoiser.onnx'], shape),
   ];
+  const vocabulary = readVocabulary(files['vocabulary.json']);
+  const params = readGrounding(index.manifest);
+  // grounding is part of what the networks see: without its bank the clip would differ from the server's
+  if (params !== null && vocabulary === null)
+    throw new GenerationError(
+      'model_mismatch',
+      'the manifest grounds prompts in vocabulary.json, which is missing or does not parse',
+      'browser',
+      'vocabulary.json',
+    );
   return {
     version: index.version,
     manifest: index.manifest,
@@ -275,6 +306,7 @@ export async function buildModels(index: ModelsIndex, files: ModelFileBytes): Pr
     embedder: new PromptEmbedder(text, tokenizer),
     duration,
     denoiser,
-    vocabulary: readVocabulary(files['vocabulary.json']),
+    vocabulary,
+    grounding: params === null || vocabulary === null ? null : { vocabulary, params },
   };
 }

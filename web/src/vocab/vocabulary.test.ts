@@ -1,7 +1,16 @@
 import { readFileSync } from 'node:fs';
 import { describe, expect, it } from 'vitest';
 import { readyTimelines } from './ready';
-import { badgeOf, parseVocabulary, rankOrder, similarities, understand, VocabularyError } from './vocabulary';
+import {
+  badgeOf,
+  ground,
+  type Grounding,
+  parseVocabulary,
+  rankOrder,
+  similarities,
+  understand,
+  VocabularyError,
+} from './vocabulary';
 
 // Written by the Python reference (amd vectors: model_export/amd/vectors.py _vocabulary_doc); never edited.
 const VECTORS = new URL('../../../testdata/vocabulary.json', import.meta.url);
@@ -19,10 +28,12 @@ interface Case {
     similarity: number;
     badge: string;
   };
+  grounded: number[];
 }
 interface VectorFile {
   tolerance: number;
   embedding_grid: number;
+  grounding: Grounding;
   vocabulary: Record<string, unknown> & { bank: Record<string, unknown> };
   cases: Case[];
 }
@@ -61,8 +72,25 @@ describe('vocabulary: the port of amd.vocabulary.understand', () => {
       u.nearest.forEach((n, k) =>
         expect(Math.abs(n.similarity - want.nearest[k].similarity)).toBeLessThanOrEqual(ROUNDED),
       );
+
+      const g = ground(vocab, emb, doc.grounding);
+      expect(g.length).toBe(c.grounded.length);
+      g.forEach((v, k) => expect(Math.abs(v - c.grounded[k])).toBeLessThanOrEqual(doc.tolerance));
     });
   }
+
+  it('grounding moves a prompt toward the bank, and keep 1 leaves it as it is', () => {
+    const c = doc.cases.find((x) => x.kind === 'held-out phrasing') ?? doc.cases[0];
+    const emb = embeddingOf(c);
+    const best = (e: ArrayLike<number>): number => Math.max(...similarities(vocab, e));
+    const g = ground(vocab, emb, doc.grounding);
+    expect(Math.hypot(...g)).toBeCloseTo(1, 6);
+    expect(best(g)).toBeGreaterThan(best(emb));
+    const norm = Math.hypot(...emb);
+    ground(vocab, emb, { ...doc.grounding, keep: 1 }).forEach((v, k) =>
+      expect(v).toBeCloseTo(emb[k] / norm, 6),
+    );
+  });
 
   it('reads the card: every content with takes, minutes and examples', () => {
     const card = doc.vocabulary['card'] as { contents: Record<string, { takes: number }> };

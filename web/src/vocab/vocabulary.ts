@@ -194,6 +194,34 @@ export function rankOrder(sims: Float64Array, count: number): number[] {
   return top;
 }
 
+/** The manifest's "grounding": how a prompt's embedding is pulled toward the bank (Python GROUNDING). */
+export interface Grounding {
+  readonly nearest: number;
+  readonly temperature: number;
+  readonly keep: number;
+}
+
+/**
+ * The embedding the networks see (Python `ground`): keep e + (1 - keep) m / |m|, normalised, where m is the
+ * mean of the `nearest` bank captions of highest similarity s (int8 / 127, ties in bank order) weighted by
+ * exp((s - s_max) / temperature).
+ */
+export function ground(vocab: Vocabulary, embedding: ArrayLike<number>, g: Grounding): Float32Array {
+  const { dim, bank } = vocab;
+  const sims = similarities(vocab, embedding);
+  const order = rankOrder(sims, g.nearest);
+  const m = new Float64Array(dim); // the weighted sum; its scale cancels in m / |m|
+  for (const i of order) {
+    const w = Math.exp((sims[i] - sims[order[0]]) / g.temperature);
+    for (let k = 0; k < dim; k++) m[k] += (w * bank[i * dim + k]) / 127;
+  }
+  const mNorm = Math.hypot(...m);
+  const out = new Float64Array(dim);
+  for (let k = 0; k < dim; k++) out[k] = g.keep * embedding[k] + ((1 - g.keep) * m[k]) / mNorm;
+  const norm = Math.hypot(...out);
+  return Float32Array.from(out, (v) => v / norm);
+}
+
 export function badgeOf(similarity: number, thresholds: Vocabulary['thresholds']): Badge {
   return similarity >= thresholds.known ? 'known' : similarity < thresholds.unknown ? 'unknown' : 'unsure';
 }
