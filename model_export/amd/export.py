@@ -28,7 +28,8 @@ Files written (all hashed in manifest.json):
 
 The version is the first 12 hex digits of a sha256 over the files' sha256s, the data key, the opset and the
 sampling and grounding defaults (not local paths), so the same checkpoint exports to the same directory name
-and a CDN can serve it unchanged. The manifest's "evaluation" (written later by `amd evaluate`) is not part of the name.
+and a CDN can serve it unchanged. The manifest's "evaluation" (written later by `amd evaluate`) is not part of
+the name.
 Export writes into a temporary directory next to the target and renames it; an existing version directory is
 never overwritten (same files: it is returned as is; anything else is refused). `reexport_model` (`amd export
 --from-model DIR`) gives an exported model this code's sampling and grounding defaults as a new version.

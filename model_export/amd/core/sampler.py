@@ -47,9 +47,10 @@ BETA_END = 0.02
 
 # The sampling a model directory ships with (manifest.json "sampling"); the evaluator's steps x w table decides
 # them, and the studio, the backend and `amd generate` all read them from the manifest, not from here.
-# results/sampler_table.md (model c395f5041d35, the shipped weights, all 352 test windows): w 1.5 is the best or
-# within 0.01 of it on FID, R@3 and content accuracy at every step count; more steps lose content accuracy
-# (0.793, 0.781, 0.770, 0.759 at 5, 10, 20, 50) and FID and R@3 stay within 0.01, so 5 steps at half 10's time.
+# The shipped weights on all 352 test windows (`amd bench-sampler`), c395f5041d35 without grounding: w 1.5 is the
+# best or within 0.01 of it on FID, R@3 and content accuracy at every step count; more steps lose content
+# accuracy (0.793, 0.781, 0.770, 0.759 at 5, 10, 20, 50), FID and R@3 stay within 0.01: 5 steps, half 10's time.
+# With grounding (9a2a7748388d, results/sampler_table.md) 5 and 10 steps are level (content 0.801 / 0.798).
 DEFAULT_STEPS = 5
 DEFAULT_ETA = 0.0
 DEFAULT_W = 1.5
