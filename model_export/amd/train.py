@@ -94,6 +94,7 @@ class TrainConfig:
     n_music: int = 4
     out_overlap: int = 0
     dropout: float = 0.1
+    adaln: bool = False
     # losses: feature L2 (weight 1) plus these, in physical units (amd.model.recovery). On real batches with a
     # prediction x0 + 0.1 N (normalised) the unweighted terms are, relative to the feature term: root height
     # 0.0028, positions 0.072, rotations 0.068, velocities 0.0008, foot sliding 0.077, so 30 / 1 / 1 / 100 put
@@ -152,6 +153,7 @@ class TrainConfig:
             n_music=self.n_music,
             out_overlap=self.out_overlap,
             dropout=self.dropout,
+            adaln=self.adaln,
         )
 
     def loss_weights(self) -> LossWeights:

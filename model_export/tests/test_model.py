@@ -24,7 +24,8 @@ from amd.model.denoiser import grow_overlap  # noqa: E402
 
 TINY = DenoiserConfig(width=32, depth=2, heads=2, prev_frames=16, max_frames=48, dropout=0.0)
 OVERLAP = dataclasses.replace(TINY, out_overlap=2)
-HEADS = pytest.mark.parametrize("cfg", [TINY, OVERLAP], ids=["own-frames", "overlap-2"])
+ADALN = dataclasses.replace(OVERLAP, adaln=True)
+HEADS = pytest.mark.parametrize("cfg", [TINY, OVERLAP, ADALN], ids=["own-frames", "overlap-2", "adaln"])
 
 
 def _prepared_folder() -> Path:
@@ -96,6 +97,10 @@ def _model(cfg: DenoiserConfig = TINY, seed: int = 0) -> Denoiser:
     m = Denoiser(cfg).eval()
     with torch.no_grad():  # the music linear starts at zero; give it weights so its masking is tested
         m.music_in.weight.normal_(std=0.5)
+        for block in m.blocks:  # and so do adaLN's linears: give them weights so the condition is tested
+            if block.ada is not None:
+                block.ada[1].weight.normal_(std=0.5)
+                block.ada[1].bias.normal_(std=0.5)
     return m
 
 
@@ -161,6 +166,20 @@ def test_cfg_null_text_differs_from_conditioned():
     for row, n in enumerate((48, 40, 44)):
         # random weights at init scale (0.02): the text moves outputs of ~0.1 by ~1e-4, far above rounding
         assert (cond[row, :n] - null[row, :n]).abs().max() > 1e-5, row
+
+
+def test_adaln_blocks_start_as_the_identity_and_then_carry_the_text():
+    torch.manual_seed(0)
+    fresh, x = Denoiser(ADALN).eval(), _inputs(ADALN)
+    other = {**x, "text_cur": torch.roll(x["text_cur"], 1, dims=0), "prev_motion": x["prev_motion"] + 1.0}
+    with torch.no_grad():
+        # zero gates: no block adds anything, so no token hears another and the output reads x_t alone
+        assert torch.allclose(fresh(**x), fresh(**other), atol=1e-6)
+        trained = _model(ADALN)
+        plain = Denoiser(dataclasses.replace(ADALN, adaln=False)).eval()
+        plain.load_state_dict({k: v for k, v in trained.state_dict().items() if ".ada." not in k})
+        with_text, without = trained(**x), plain(**x)
+    assert (with_text - without).abs().max() > 1e-3  # the modulation changes every block's output
 
 
 def test_gradients_reach_every_parameter_through_the_losses():

@@ -50,7 +50,9 @@ BETA_END = 0.02
 # The shipped weights on all 352 test windows (`amd bench-sampler`), c395f5041d35 without grounding: w 1.5 is the
 # best or within 0.01 of it on FID, R@3 and content accuracy at every step count; more steps lose content
 # accuracy (0.793, 0.781, 0.770, 0.759 at 5, 10, 20, 50), FID and R@3 stay within 0.01: 5 steps, half 10's time.
-# With grounding (9a2a7748388d, results/sampler_table.md) 5 and 10 steps are level (content 0.801 / 0.798).
+# With grounding (9a2a7748388d) 5 and 10 steps were level (content 0.801 / 0.798). On the adaLN model 964fd01fda24
+# (results/sampler_table.md) 10 steps have FID 0.035 against 5's 0.040 at w 1.5, content 0.892 / 0.884, R@3 level,
+# in twice the time: 5 stays until a full `amd evaluate` at 10 says more (foot skating is not in that table).
 DEFAULT_STEPS = 5
 DEFAULT_ETA = 0.0
 DEFAULT_W = 1.5

@@ -25,6 +25,13 @@ the segment; fewer frames are padded on the left with prev_mask 0), prev_mask (B
 length (B,) frames (<= F, a multiple of fpt), music (B, F, n_music), music_mask (B, F). Padded frames (index >=
 length) are zeroed and their tokens left out of attention, so they change nothing in the valid outputs.
 
+With adaln (DiT's adaLN-Zero, Peebles & Xie 2023), every block also reads c = time_mlp(t) + text_in(RM(z_c^i)):
+SiLU(c) -> a linear -> shift, scale and gate for both sublayers, the linear zero at init so each block starts as
+the identity. The text tokens alone are DiT's "in-context" conditioning, the weakest of its four; model
+c395f5041d35 had only them and drew "raises the right hand" as a wave (single content accuracy 0.81 against
+real motion's 0.96). With adaln the current text reaches every token of every layer, not only through attention:
+the shipped 964fd01fda24 has it (0.89, configs/budget.json's notes).
+
 The output head writes each current token's fpt frames and, with out_overlap = o > 0, o more on either side
 that add into its neighbours' (`_overlap_add`): without it every token boundary was a step in the recovered
 joints. The shipped model has o = 2 (configs/budget.json's notes hold the measurement).
@@ -64,6 +71,7 @@ class DenoiserConfig:
     n_music: int = 4  # the reserved per-frame condition channel (section 9: beat phase sin/cos, pulse, energy)
     out_overlap: int = 0  # frames each current token's output also writes into each neighbour (overlap-add)
     dropout: float = 0.1
+    adaln: bool = False  # adaLN-Zero from the timestep and the current text in every block (see the docstring)
     n_features: int = N_FEATURES
     text_dim: int = TEXT_DIM
 
@@ -101,6 +109,8 @@ def forward_flops(cfg: DenoiserConfig, batch: int = 2, frames: int | None = None
     motion_out = 2 * n_cur * d * (k + 2 * cfg.out_overlap) * cfg.n_features
     music_in = 2 * n_cur * k * cfg.n_music * d
     cond = 2 * (2 * cfg.text_dim * d + 2 * d * d)
+    if cfg.adaln:
+        cond += 2 * (cfg.text_dim * d + cfg.depth * 6 * d * d)  # text_in(text_cur) once more, each block's linear
     projections = batch * (motion_in + motion_out + music_in + cond)
     return {"tokens": n, "transformer": transformer, "projections": projections, "total": transformer + projections}
 
@@ -155,10 +165,16 @@ class Block(nn.Module):
         self.attn = SelfAttention(cfg)
         self.ln_2 = nn.LayerNorm(cfg.width)
         self.mlp = MLP(cfg)
+        self.ada = nn.Sequential(nn.SiLU(), nn.Linear(cfg.width, 6 * cfg.width)) if cfg.adaln else None
 
-    def forward(self, x: Tensor, key_bias: Tensor) -> Tensor:
-        x = x + self.attn(self.ln_1(x), key_bias)
-        return x + self.mlp(self.ln_2(x))
+    def forward(self, x: Tensor, key_bias: Tensor, cond: Tensor) -> Tensor:
+        """cond (B, 1, D): the adaLN condition, read only when the block has one."""
+        if self.ada is None:
+            x = x + self.attn(self.ln_1(x), key_bias)
+            return x + self.mlp(self.ln_2(x))
+        shift_1, scale_1, gate_1, shift_2, scale_2, gate_2 = self.ada(cond).chunk(6, dim=-1)
+        x = x + gate_1 * self.attn(self.ln_1(x) * (1 + scale_1) + shift_1, key_bias)
+        return x + gate_2 * self.mlp(self.ln_2(x) * (1 + scale_2) + shift_2)
 
 
 class Denoiser(nn.Module):
@@ -183,6 +199,12 @@ class Denoiser(nn.Module):
         self.apply(self._init_weights)
         nn.init.normal_(self.prev_pos, std=0.02)
         nn.init.normal_(self.cur_pos, std=0.02)
+        for block in self.blocks.modules():
+            if isinstance(block, Block) and block.ada is not None:  # adaLN-Zero: every block starts as the identity
+                linear = block.ada[1]
+                assert isinstance(linear, nn.Linear)
+                nn.init.zeros_(linear.weight)
+                nn.init.zeros_(linear.bias)
         # The music channel starts silent: a model trained without music is unchanged by adding it later.
         nn.init.zeros_(self.music_in.weight)
 
@@ -243,9 +265,10 @@ class Denoiser(nn.Module):
         key_mask = torch.cat([ones, ones, has_prev, ones, prev_token_mask * has_prev, cur_token_mask], dim=1)
         key_bias = ((1.0 - key_mask) * -1e9)[:, None, None, :]
 
+        cond = z_t + self.text_in(text_cur)[:, None]
         z = self.drop(z)
         for block in self.blocks:
-            z = block(z, key_bias)
+            z = block(z, key_bias, cond)
         out = self.motion_out(self.ln_f(z[:, -n_cur:])) * cur_token_mask[..., None]  # (B, n_cur, (fpt + 2o) 263)
         return self._overlap_add(out).reshape(b, f, cfg.n_features) * cur_frame_mask[..., None]
 
