@@ -15,14 +15,15 @@ test.setTimeout(300_000);
 
 /**
  * The share of clicks with a kinematic beat within BEAT_TOLERANCE_FRAMES. Issue 7 asks for 0.6 "or the figure the
- * model reaches, stated": the shipped model 964fd01fda24 (adaLN) reaches 5 of 48 clicks (10.4 %, 17 kinematic beats
- * in 480 frames), below chance (17 beats cover a click's 5-frame window with probability 1 - (1 - 5/480)^17 = 16 %).
- * The model before it, 9a2a7748388d, reached 10; at 10 steps without prompt grounding (c395f5041d35) the same weights
- * reached 7, 2d0f88945ca3 11, its parent b42565589f03 7, the model without a trained slot 4. It follows a held-out
- * dancer's own beats (BAS 0.341 vs 0.260 masked, results/metrics.md) but not a click track (0.238 vs 0.237), and it
+ * model reaches, stated": the shipped model 722e0c225710 (the adaLN weights of 964fd01fda24 at 10 DDIM steps) reaches
+ * 7 of 48 clicks (14.6 %, 17 kinematic beats in 480 frames), below chance (17 beats cover a click's 5-frame window with
+ * probability 1 - (1 - 5/480)^17 = 16 %). The same weights at 5 steps reached 5, the model before them, 9a2a7748388d,
+ * 10; at 10 steps without prompt grounding (c395f5041d35) those weights reached 7, 2d0f88945ca3 11, its parent
+ * b42565589f03 7, the model without a trained slot 4. It follows a held-out dancer's own beats (BAS 0.328 vs 0.243
+ * masked, results/metrics.md) but not a click track (0.242 vs 0.231), and it
  * moves too smoothly for a kinematic beat on every click. The floor is one click below the measured figure.
  */
-const ALIGNED_SHARE_MIN = 4 / 48;
+const ALIGNED_SHARE_MIN = 6 / 48;
 const BEAT_TOLERANCE_FRAMES = 2;
 /** How far the audio clock and the playhead may be apart after a scrub and after pause/resume. */
 const SYNC_TOLERANCE_S = 0.05;

@@ -52,8 +52,9 @@ BETA_END = 0.02
 # accuracy (0.793, 0.781, 0.770, 0.759 at 5, 10, 20, 50), FID and R@3 stay within 0.01: 5 steps, half 10's time.
 # With grounding (9a2a7748388d) 5 and 10 steps were level (content 0.801 / 0.798). On the adaLN model 964fd01fda24
 # (results/sampler_table.md) 10 steps have FID 0.035 against 5's 0.040 at w 1.5, content 0.892 / 0.884, R@3 level,
-# in twice the time: 5 stays until a full `amd evaluate` at 10 says more (foot skating is not in that table).
-DEFAULT_STEPS = 5
+# in twice the time, and `amd evaluate` (20 repeats) took single foot skating 0.120 -> 0.115 (issue 3's limit 0.117),
+# content accuracy 0.889 -> 0.895 and compound FID 0.096 -> 0.091: 10 steps (0.07 s per 6 s segment, one thread).
+DEFAULT_STEPS = 10
 DEFAULT_ETA = 0.0
 DEFAULT_W = 1.5
 DEFAULT_VARIANT: Literal["ddim", "renoise"] = "ddim"

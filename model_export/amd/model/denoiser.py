@@ -30,7 +30,7 @@ SiLU(c) -> a linear -> shift, scale and gate for both sublayers, the linear zero
 the identity. The text tokens alone are DiT's "in-context" conditioning, the weakest of its four; model
 c395f5041d35 had only them and drew "raises the right hand" as a wave (single content accuracy 0.81 against
 real motion's 0.96). With adaln the current text reaches every token of every layer, not only through attention:
-the shipped 964fd01fda24 has it (0.89, configs/budget.json's notes).
+the shipped weights have it (0.89 as 964fd01fda24 at 5 steps, 0.90 as 722e0c225710 at 10; budget.json).
 
 The output head writes each current token's fpt frames and, with out_overlap = o > 0, o more on either side
 that add into its neighbours' (`_overlap_add`): without it every token boundary was a step in the recovered
@@ -110,7 +110,7 @@ def forward_flops(cfg: DenoiserConfig, batch: int = 2, frames: int | None = None
     music_in = 2 * n_cur * k * cfg.n_music * d
     cond = 2 * (2 * cfg.text_dim * d + 2 * d * d)
     if cfg.adaln:
-        cond += 2 * (cfg.text_dim * d + cfg.depth * 6 * d * d)  # text_in(text_cur) once more, each block's linear
+        cond += cfg.depth * 2 * 6 * d * d  # each block's modulation linear
     projections = batch * (motion_in + motion_out + music_in + cond)
     return {"tokens": n, "transformer": transformer, "projections": projections, "total": transformer + projections}
 
@@ -251,7 +251,8 @@ class Denoiser(nn.Module):
         z_t = self.time_mlp(timestep_embedding(t, cfg.width))[:, None]
         z_len = self.length_emb(torch.div(length, k, rounding_mode="floor"))[:, None]
         z_text_prev = (self.text_in(text_prev) + types[0])[:, None]
-        z_text_cur = (self.text_in(text_cur) + types[1])[:, None]
+        text_cur_in = self.text_in(text_cur)
+        z_text_cur = (text_cur_in + types[1])[:, None]
         prev = self.motion_in(self._tokens(prev_motion * prev_frame_mask[..., None], n_prev))
         z_prev = prev + self.prev_pos + types[2]
         cur = self.motion_in(self._tokens(x_t * cur_frame_mask[..., None], n_cur))
@@ -265,7 +266,7 @@ class Denoiser(nn.Module):
         key_mask = torch.cat([ones, ones, has_prev, ones, prev_token_mask * has_prev, cur_token_mask], dim=1)
         key_bias = ((1.0 - key_mask) * -1e9)[:, None, None, :]
 
-        cond = z_t + self.text_in(text_cur)[:, None]
+        cond = z_t + text_cur_in[:, None] if cfg.adaln else z_t  # blocks without adaLN never read it
         z = self.drop(z)
         for block in self.blocks:
             z = block(z, key_bias, cond)
