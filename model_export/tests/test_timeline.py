@@ -166,8 +166,34 @@ def test_seam_blend_keeps_a_straight_line_and_bridges_a_jump_smoothly():
     moving = np.arange(3, dtype=np.float64)[:, None]
     assert np.allclose(tl.seam_blend(moving[-1:], jump[3:]), tl.seam_blend(np.full((3, 1), 2.0), jump[3:]))
     assert np.allclose(tl.seam_blend(moving[-2:], jump[3:]), tl.seam_blend(moving, jump[3:]))  # a line: a0 = 0
-    with pytest.raises(ValueError, match=f"{b + 2} after"):
-        tl.seam_blend(moving, jump[3:-1])
+    with pytest.raises(ValueError, match=">= 3 after"):
+        tl.seam_blend(moving, jump[3:5])  # two frames: nothing to bridge
+
+
+def test_f_bridge_edges_join_the_window_to_both_sides_and_touch_nothing_else():
+    b, s, hf = tl.SEAM_BRIDGE_FRAMES, 30, 10
+    line = 0.1 * np.arange(60, dtype=np.float64)[:, None] * np.ones((1, 3))
+    kept = line.copy()
+    tl.f_bridge_edges(kept, s, hf)
+    assert np.allclose(kept, line, atol=1e-12)  # a straight line through the window stays one
+    # a window pasted one unit too high: each edge jumps by 1; bridged, both edges are quintics
+    clip = np.zeros((60, 1))
+    clip[s - hf : s + hf] = 1.0
+    bridged = clip.copy()
+    tl.f_bridge_edges(bridged, s, hf)
+    assert np.array_equal(bridged[: s - hf], clip[: s - hf]) and np.array_equal(bridged[s + hf :], clip[s + hf :])
+    assert np.array_equal(bridged[s - hf + b : s + hf - b], clip[s - hf + b : s + hf - b])  # the middle: the pass
+    assert np.abs(np.diff(bridged, n=3, axis=0)).max() < 60 / (b + 1) ** 3
+    assert np.allclose(bridged[s - hf : s + hf, 0], bridged[s - hf : s + hf, 0][::-1])  # the two edges mirror
+    # a window of 8 frames: 3 bridged at each edge, so neither bridge reads the other's frames
+    short = clip.copy()
+    short[s - hf : s + hf] = 0.0
+    short[s - 4 : s + 4] = 1.0
+    tl.f_bridge_edges(short, s, 4)
+    assert np.array_equal(short[s - 1 : s + 1], [[1.0], [1.0]]) and 0 < short[s - 4, 0] < short[s - 2, 0] < 1
+    one = clip.copy()
+    tl.f_bridge_edges(one, s, 1)  # a window of 2 frames: nothing to bridge
+    assert np.array_equal(one, clip)
 
 
 def test_amd_segments_are_conditioned_on_the_previous_raw_segment():

@@ -68,10 +68,18 @@ motion for block 0 (normalised, (n, D), n >= 1).
      features of a frame alike), sampler.sample(model, (La+Lb, D), ..., seed = blocks[b].seed, segment =
      F_SEGMENT_BASE + (b - 1), known, mask) where b = unit u's first block (the seam's index is b - 1), with
      prev_motion/prev_mask/text_prev zeros, text_cur = the embedding of prompt[b-1] + JOIN_TEXT + prompt[b],
-     length La+Lb, music the window of clip frames [s-La, s+Lb). Then clip[s-hf : s+hf] = pass[La-hf : La+hf]:
-     only the window changes.
-6. seam_blend(before, head) with B = SEAM_BRIDGE_FRAMES = 6: the new segment's first B frames replaced by the
-   quintic that leaves the last frame before the seam with its position, velocity and acceleration and meets
+     length La+Lb, music the window of clip frames [s-La, s+Lb). Then clip[s-hf : s+hf] = pass[La-hf : La+hf]
+     and the window's two edges are bridged (`f_bridge_edges`): with bf = min(B, hf - 1) (none when bf < 1),
+     a = s-hf and e = s+hf, clip[a : a+bf] = seam_blend(clip[a-3 : a], clip[a : a+bf+2]) and, in reverse time,
+     clip[e-bf : e] = reversed(seam_blend(reversed(clip[e : e+3]), reversed(clip[e-bf-2 : e]))). Only the window
+     changes. Why: replacement inpainting leaves the pass disagreeing with the kept frames at both edges, the
+     transition jerk peaked there at 0.24 and 0.27 m/frame^3 (real 0.04; 3 repeats of 48 test compound pairs,
+     model 722e0c225710), and an x0-replacing sampler (the known region's noise kept consistent) gave the same
+     0.26 / 0.27; bridged, `amd evaluate` (20 repeats) gave F's peak jerk 0.270 -> 0.061, AUJ 1.770 -> 0.597,
+     content accuracy 0.765 -> 0.781, FID 0.097 -> 0.096. bf <= hf - 1 keeps the two bridges from reading each
+     other's frames.
+6. seam_blend(before, head) with B = SEAM_BRIDGE_FRAMES = 6 (at an AMD seam; F's edges bridge bf frames, and
+   then B below reads bf): the new segment's first B frames replaced by the quintic that leaves the last frame before the seam with its position, velocity and acceleration and meets
    frame B of the new segment with its own. Per frame (finite differences): p0 = before[-1], v0 = before[-1] -
    before[-2], a0 = before[-1] - 2 before[-2] + before[-3] (v0 = 0 with one frame before, a0 = 0 with fewer
    than three); with q = head[B-1 : B+2]: p1 = q[1], v1 = (q[2] - q[0]) / 2, a1 = q[2] - 2 q[1] + q[0]. With
@@ -332,13 +340,14 @@ def _quintic_basis(x: float) -> tuple[float, ...]:
 
 
 def seam_blend(before: np.ndarray, head: np.ndarray) -> np.ndarray:
-    """AMD's one-sided seam (step 6): the new segment's first SEAM_BRIDGE_FRAMES frames bridged from the previous
+    """The one-sided seam (step 6): the new segment's first b = len(head) - 2 frames bridged from the previous
     motion's last state to the new segment's own; `before`: the last 1..3 frames before the seam (more are
-    ignored), `head`: the first SEAM_BRIDGE_FRAMES + 2 frames from the seam. Returns the B new frames."""
+    ignored), `head`: the first b + 2 frames from the seam (b = SEAM_BRIDGE_FRAMES at an AMD seam). Returns the
+    b new frames."""
     before, head = np.asarray(before, dtype=np.float64)[-3:], np.asarray(head, dtype=np.float64)
-    b = SEAM_BRIDGE_FRAMES
-    if len(head) != b + 2 or len(before) < 1:
-        raise ValueError(f"seam_blend needs >= 1 frame before and {b + 2} after, got {len(before)}, {len(head)}")
+    b = len(head) - 2
+    if b < 1 or len(before) < 1:
+        raise ValueError(f"seam_blend needs >= 1 frame before and >= 3 after, got {len(before)}, {len(head)}")
     zero = np.zeros_like(before[-1])
     p0 = before[-1]
     v0 = before[-1] - before[-2] if len(before) >= 2 else zero
@@ -366,6 +375,17 @@ def seam_interpolate(a: np.ndarray, b: np.ndarray, n: int = SEAM_WINDOW_FRAMES) 
 def f_half_window(frames_a: int, frames_b: int) -> int:
     """hf of F's window (2 hf frames centred on the seam ~ F_WINDOW_FRACTION of the two units), integers only."""
     return max(1, (frames_a + frames_b + 10) // 20)
+
+
+def f_bridge_edges(clip: np.ndarray, s: int, hf: int) -> None:
+    """F's window [s-hf, s+hf) joined to the kept frames either side, in place (step 5): each edge's bf frames
+    bridged like an AMD seam, the right one in reverse time."""
+    bf = min(SEAM_BRIDGE_FRAMES, hf - 1)
+    if bf < 1:
+        return
+    a, e = s - hf, s + hf
+    clip[a : a + bf] = seam_blend(clip[a - 3 : a], clip[a : a + bf + 2])
+    clip[e - bf : e] = seam_blend(clip[e : e + 3][::-1], clip[e - bf - 2 : e][::-1])[::-1]
 
 
 def f_context(shape: ModelShape) -> int:
@@ -649,6 +669,7 @@ def generate_timelines(
         for j, (_, la, hf), out in zip(f_todo, made, outs, strict=True):
             s = unit_starts(plans[j])[u]
             clips[j][s - hf : s + hf] = out[la - hf : la + hf]
+            f_bridge_edges(clips[j], s, hf)
             seconds[j].append(dt)
         if on_pass is not None:
             blocks = [[plans[j][u].first - 1, plans[j][u].first] for j in f_todo]

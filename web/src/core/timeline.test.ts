@@ -151,8 +151,8 @@ describe('seamBlend and seamInterpolate', () => {
     }
     for (let k = 1; k < bridged.length; k++) expect(bridged[k]).toBeGreaterThanOrEqual(bridged[k - 1]);
   });
-  it('refuse a head of the wrong length', () => {
-    expect(() => seamBlend(new Float64Array(3), new Float64Array(b + 1), 1)).toThrow(`${b + 2} after`);
+  it('refuse a head too short to bridge', () => {
+    expect(() => seamBlend(new Float64Array(3), new Float64Array(2), 1)).toThrow('>= 3 after');
   });
   it('puts n frames on the line between the two anchors, ends excluded', () => {
     const out = seamInterpolate(Float64Array.of(0), Float64Array.of(11), 10);

@@ -229,18 +229,16 @@ function quinticBasis(x: number): [number, number, number, number, number, numbe
 }
 
 /**
- * AMD's one-sided seam (step 6): the new segment's first SEAM_BRIDGE_FRAMES frames bridged from the previous
+ * The one-sided seam (step 6): the new segment's first b = frames(head) - 2 frames bridged from the previous
  * motion's last state to the new segment's own; `before`: the last 1..3 frames before the seam (more are
- * ignored), `head`: the first SEAM_BRIDGE_FRAMES + 2 frames from the seam; both row-major with d values a
- * frame. Returns the B new frames.
+ * ignored), `head`: the first b + 2 frames from the seam (b = SEAM_BRIDGE_FRAMES at an AMD seam); both
+ * row-major with d values a frame. Returns the b new frames.
  */
 export function seamBlend(before: Float64Array, head: Float64Array, d: number): Float64Array {
-  const b = SEAM_BRIDGE_FRAMES;
+  const b = head.length / d - 2;
   const nBefore = before.length / d;
-  if (head.length !== (b + 2) * d || nBefore < 1) {
-    throw new RangeError(
-      `seamBlend needs >= 1 frame before and ${b + 2} after, got ${nBefore}, ${head.length / d}`,
-    );
+  if (b < 1 || nBefore < 1) {
+    throw new RangeError(`seamBlend needs >= 1 frame before and >= 3 after, got ${nBefore}, ${head.length / d}`);
   }
   const n = b + 1;
   const basis = Array.from({ length: b }, (_, k) => quinticBasis((k + 1) / n));
@@ -281,6 +279,29 @@ export function seamInterpolate(
 /** hf of F's window (2 hf frames centred on the seam ~ F_WINDOW_FRACTION of the two units), integers only. */
 export function fHalfWindow(framesA: number, framesB: number): number {
   return Math.max(1, Math.floor((framesA + framesB + 10) / 20));
+}
+
+/** The frames of `a` (row-major, d values a frame) in reverse order. */
+function reversedFrames(a: Float64Array, d: number): Float64Array {
+  const n = a.length / d;
+  const out = new Float64Array(a.length);
+  for (let k = 0; k < n; k++) out.set(a.subarray((n - 1 - k) * d, (n - k) * d), k * d);
+  return out;
+}
+
+/**
+ * F's window [s-hf, s+hf) joined to the kept frames either side, in place (step 5): each edge's bf = min(B, hf - 1)
+ * frames bridged like an AMD seam, the right one in reverse time.
+ */
+export function fBridgeEdges(clip: Float64Array, s: number, hf: number, d: number): void {
+  const bf = Math.min(SEAM_BRIDGE_FRAMES, hf - 1);
+  if (bf < 1) return;
+  const a = s - hf;
+  const e = s + hf;
+  clip.set(seamBlend(clip.subarray((a - 3) * d, a * d), clip.subarray(a * d, (a + bf + 2) * d), d), a * d);
+  const after = reversedFrames(clip.subarray(e * d, Math.min(e + 3, clip.length / d) * d), d);
+  const tail = reversedFrames(clip.subarray((e - bf - 2) * d, e * d), d);
+  clip.set(reversedFrames(seamBlend(after, tail, d), d), (e - bf) * d);
 }
 
 /** L: the most frames of each side an F pass sees (two sides fit the denoiser). */
@@ -630,6 +651,7 @@ export async function generateTimeline(
         dt += dtF;
         const s = starts[u];
         clip.set(out.subarray((la - hf) * d, (la + hf) * d), (s - hf) * d);
+        fBridgeEdges(clip, s, hf, d);
       } else {
         applySeam(clip, units, u, d);
       }
