@@ -174,13 +174,13 @@ def test_f_bridge_edges_join_the_window_to_both_sides_and_touch_nothing_else():
     b, s, hf = tl.SEAM_BRIDGE_FRAMES, 30, 10
     line = 0.1 * np.arange(60, dtype=np.float64)[:, None] * np.ones((1, 3))
     kept = line.copy()
-    tl.f_bridge_edges(kept, s, hf)
+    tl.f_bridge_edges(kept, s, hf, 60)
     assert np.allclose(kept, line, atol=1e-12)  # a straight line through the window stays one
     # a window pasted one unit too high: each edge jumps by 1; bridged, both edges are quintics
     clip = np.zeros((60, 1))
     clip[s - hf : s + hf] = 1.0
     bridged = clip.copy()
-    tl.f_bridge_edges(bridged, s, hf)
+    tl.f_bridge_edges(bridged, s, hf, 60)
     assert np.array_equal(bridged[: s - hf], clip[: s - hf]) and np.array_equal(bridged[s + hf :], clip[s + hf :])
     assert np.array_equal(bridged[s - hf + b : s + hf - b], clip[s - hf + b : s + hf - b])  # the middle: the pass
     assert np.abs(np.diff(bridged, n=3, axis=0)).max() < 60 / (b + 1) ** 3
@@ -189,10 +189,18 @@ def test_f_bridge_edges_join_the_window_to_both_sides_and_touch_nothing_else():
     short = clip.copy()
     short[s - hf : s + hf] = 0.0
     short[s - 4 : s + 4] = 1.0
-    tl.f_bridge_edges(short, s, 4)
+    tl.f_bridge_edges(short, s, 4, 60)
     assert np.array_equal(short[s - 1 : s + 1], [[1.0], [1.0]]) and 0 < short[s - 4, 0] < short[s - 2, 0] < 1
+    # the frames after the window come from unit u only: past its end (here 1 frame after the window) nothing is read
+    x = clip.copy()
+    x[s + hf :, 0] = 0.1 * np.arange(60 - s - hf)
+    y = x.copy()
+    y[s + hf + 1 :] = 5.0
+    tl.f_bridge_edges(x, s, hf, s + hf + 1)
+    tl.f_bridge_edges(y, s, hf, s + hf + 1)
+    assert np.array_equal(x[: s + hf + 1], y[: s + hf + 1])
     one = clip.copy()
-    tl.f_bridge_edges(one, s, 1)  # a window of 2 frames: nothing to bridge
+    tl.f_bridge_edges(one, s, 1, 60)  # a window of 2 frames: nothing to bridge
     assert np.array_equal(one, clip)
 
 

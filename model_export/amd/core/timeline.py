@@ -71,30 +71,31 @@ motion for block 0 (normalised, (n, D), n >= 1).
      length La+Lb, music the window of clip frames [s-La, s+Lb). Then clip[s-hf : s+hf] = pass[La-hf : La+hf]
      and the window's two edges are bridged (`f_bridge_edges`): with bf = min(B, hf - 1) (none when bf < 1),
      a = s-hf and e = s+hf, clip[a : a+bf] = seam_blend(clip[a-3 : a], clip[a : a+bf+2]) and, in reverse time,
-     clip[e-bf : e] = reversed(seam_blend(reversed(clip[e : e+3]), reversed(clip[e-bf-2 : e]))). Only the window
+     clip[e-bf : e] = reversed(seam_blend(reversed(clip[e : min(e+3, s+frames_u)]), reversed(clip[e-bf-2 : e])))
+     (the frames after the window read from unit u only: a port may place unit u+1 later). Only the window
      changes. Why: replacement inpainting leaves the pass disagreeing with the kept frames at both edges, the
      transition jerk peaked there at 0.24 and 0.27 m/frame^3 (real 0.04; 3 repeats of 48 test compound pairs,
      model 722e0c225710), and an x0-replacing sampler (the known region's noise kept consistent) gave the same
      0.26 / 0.27; bridged, `amd evaluate` (20 repeats) gave F's peak jerk 0.270 -> 0.061, AUJ 1.770 -> 0.597,
      content accuracy 0.765 -> 0.781, FID 0.097 -> 0.096. bf <= hf - 1 keeps the two bridges from reading each
      other's frames.
-6. seam_blend(before, head) with B = SEAM_BRIDGE_FRAMES = 6 (at an AMD seam; F's edges bridge bf frames, and
-   then B below reads bf): the new segment's first B frames replaced by the quintic that leaves the last frame before the seam with its position, velocity and acceleration and meets
-   frame B of the new segment with its own. Per frame (finite differences): p0 = before[-1], v0 = before[-1] -
-   before[-2], a0 = before[-1] - 2 before[-2] + before[-3] (v0 = 0 with one frame before, a0 = 0 with fewer
-   than three); with q = head[B-1 : B+2]: p1 = q[1], v1 = (q[2] - q[0]) / 2, a1 = q[2] - 2 q[1] + q[0]. With
-   L = B + 1 and x_k = (k + 1) / L, head'[k] = H0 p0 + H1 L v0 + H2 L^2 a0 + G0 p1 + G1 L v1 + G2 L^2 a1 for
-   k = 0..B-1, the quintic Hermite basis at x_k: H0 = 1 - 10x^3 + 15x^4 - 6x^5, H1 = x - 6x^3 + 8x^4 - 3x^5,
-   H2 = (x^2 - 3x^3 + 3x^4 - x^5) / 2, G0 = 10x^3 - 15x^4 + 6x^5, G1 = -4x^3 + 7x^4 - 3x^5, G2 = (x^3 - 2x^4 +
-   x^5) / 2. All D features alike: every channel of the layout is a root-frame quantity, and bridging them
-   together keeps the redundant ones (ric, rot6d, local_vel) consistent. Why a bridge and why 6: a segment's
-   first token, like its last (step 4), has no neighbour on one side in the output head, and its first frames
-   jerk whatever they are blended onto; the earlier blend (the head's offset from the previous motion's
-   continuation eased out with cosine weights over 5 frames) left that jerk, transition peak jerk 0.086 (real
-   0.042) on 96 test compound pairs of model c395f5041d35. Bridging B = 4, 5, 6, 8, 12 frames: 0.085, 0.057,
-   0.048, 0.048, 0.047, AUJ 0.649, 0.631, 0.633, 0.740, 0.896 (real 0.860): 6 is the shortest bridge that
-   removes the peak, and a longer one only smooths the motion below real motion's jerk. `amd evaluate` (20
-   repeats): peak jerk 0.089 -> 0.052 (real 0.043), AUJ 0.824 -> 0.668.
+6. seam_blend(before, head) with B = SEAM_BRIDGE_FRAMES = 6 (at an AMD seam; F's edges bridge bf frames, and then B
+   below reads bf): the new segment's first B frames replaced by the quintic that leaves the last frame before the
+   seam with its position, velocity and acceleration and meets frame B of the new segment with its own. Per frame
+   (finite differences): p0 = before[-1], v0 = before[-1] - before[-2], a0 = before[-1] - 2 before[-2] + before[-3]
+   (v0 = 0 with one frame before, a0 = 0 with fewer than three); with q = head[B-1 : B+2]: p1 = q[1], v1 = (q[2] -
+   q[0]) / 2, a1 = q[2] - 2 q[1] + q[0]. With L = B + 1 and x_k = (k + 1) / L, head'[k] = H0 p0 + H1 L v0 + H2 L^2 a0
+   + G0 p1 + G1 L v1 + G2 L^2 a1 for k = 0..B-1, the quintic Hermite basis at x_k: H0 = 1 - 10x^3 + 15x^4 - 6x^5, H1
+   = x - 6x^3 + 8x^4 - 3x^5, H2 = (x^2 - 3x^3 + 3x^4 - x^5) / 2, G0 = 10x^3 - 15x^4 + 6x^5, G1 = -4x^3 + 7x^4 - 3x^5,
+   G2 = (x^3 - 2x^4 + x^5) / 2. All D features alike: every channel of the layout is a root-frame quantity, and
+   bridging them together keeps the redundant ones (ric, rot6d, local_vel) consistent. Why a bridge and why 6: a
+   segment's first token, like its last (step 4), has no neighbour on one side in the output head, and its first
+   frames jerk whatever they are blended onto; the earlier blend (the head's offset from the previous motion's
+   continuation eased out with cosine weights over 5 frames) left that jerk, transition peak jerk 0.086 (real 0.042)
+   on 96 test compound pairs of model c395f5041d35. Bridging B = 4, 5, 6, 8, 12 frames: 0.085, 0.057, 0.048, 0.048,
+   0.047, AUJ 0.649, 0.631, 0.633, 0.740, 0.896 (real 0.860): 6 is the shortest bridge that removes the peak, and a
+   longer one only smooths the motion below real motion's jerk. `amd evaluate` (20 repeats): peak jerk 0.089 -> 0.052
+   (real 0.043), AUJ 0.824 -> 0.668.
 7. seam_interpolate(a, b, n)[k] = (1 - s_k) a + s_k b with s_k = (k + 1) / (n + 1), k = 0..n-1.
 8. Segments: block i covers clip frames [sum of frames_j for j < i, + frames_i) (end exclusive), also inside
    a J unit. The clip is T = sum frames_i frames.
@@ -377,15 +378,15 @@ def f_half_window(frames_a: int, frames_b: int) -> int:
     return max(1, (frames_a + frames_b + 10) // 20)
 
 
-def f_bridge_edges(clip: np.ndarray, s: int, hf: int) -> None:
+def f_bridge_edges(clip: np.ndarray, s: int, hf: int, end: int) -> None:
     """F's window [s-hf, s+hf) joined to the kept frames either side, in place (step 5): each edge's bf frames
-    bridged like an AMD seam, the right one in reverse time."""
+    bridged like an AMD seam, the right one in reverse time from the frames before `end` (unit u's end)."""
     bf = min(SEAM_BRIDGE_FRAMES, hf - 1)
     if bf < 1:
         return
     a, e = s - hf, s + hf
     clip[a : a + bf] = seam_blend(clip[a - 3 : a], clip[a : a + bf + 2])
-    clip[e - bf : e] = seam_blend(clip[e : e + 3][::-1], clip[e - bf - 2 : e][::-1])[::-1]
+    clip[e - bf : e] = seam_blend(clip[e : min(e + 3, end)][::-1], clip[e - bf - 2 : e][::-1])[::-1]
 
 
 def f_context(shape: ModelShape) -> int:
@@ -669,7 +670,7 @@ def generate_timelines(
         for j, (_, la, hf), out in zip(f_todo, made, outs, strict=True):
             s = unit_starts(plans[j])[u]
             clips[j][s - hf : s + hf] = out[la - hf : la + hf]
-            f_bridge_edges(clips[j], s, hf)
+            f_bridge_edges(clips[j], s, hf, s + plans[j][u].frames)
             seconds[j].append(dt)
         if on_pass is not None:
             blocks = [[plans[j][u].first - 1, plans[j][u].first] for j in f_todo]

@@ -238,7 +238,9 @@ export function seamBlend(before: Float64Array, head: Float64Array, d: number): 
   const b = head.length / d - 2;
   const nBefore = before.length / d;
   if (b < 1 || nBefore < 1) {
-    throw new RangeError(`seamBlend needs >= 1 frame before and >= 3 after, got ${nBefore}, ${head.length / d}`);
+    throw new RangeError(
+      `seamBlend needs >= 1 frame before and >= 3 after, got ${nBefore}, ${head.length / d}`,
+    );
   }
   const n = b + 1;
   const basis = Array.from({ length: b }, (_, k) => quinticBasis((k + 1) / n));
@@ -291,15 +293,16 @@ function reversedFrames(a: Float64Array, d: number): Float64Array {
 
 /**
  * F's window [s-hf, s+hf) joined to the kept frames either side, in place (step 5): each edge's bf = min(B, hf - 1)
- * frames bridged like an AMD seam, the right one in reverse time.
+ * frames bridged like an AMD seam, the right one in reverse time from the frames before `end` (unit u's end: the
+ * next unit is not placed yet).
  */
-export function fBridgeEdges(clip: Float64Array, s: number, hf: number, d: number): void {
+export function fBridgeEdges(clip: Float64Array, s: number, hf: number, end: number, d: number): void {
   const bf = Math.min(SEAM_BRIDGE_FRAMES, hf - 1);
   if (bf < 1) return;
   const a = s - hf;
   const e = s + hf;
   clip.set(seamBlend(clip.subarray((a - 3) * d, a * d), clip.subarray(a * d, (a + bf + 2) * d), d), a * d);
-  const after = reversedFrames(clip.subarray(e * d, Math.min(e + 3, clip.length / d) * d), d);
+  const after = reversedFrames(clip.subarray(e * d, Math.min(e + 3, end) * d), d);
   const tail = reversedFrames(clip.subarray((e - bf - 2) * d, e * d), d);
   clip.set(reversedFrames(seamBlend(after, tail, d), d), (e - bf) * d);
 }
@@ -651,7 +654,7 @@ export async function generateTimeline(
         dt += dtF;
         const s = starts[u];
         clip.set(out.subarray((la - hf) * d, (la + hf) * d), (s - hf) * d);
-        fBridgeEdges(clip, s, hf, d);
+        fBridgeEdges(clip, s, hf, s + unit.frames, d);
       } else {
         applySeam(clip, units, u, d);
       }
