@@ -199,6 +199,11 @@ def test_f_bridge_edges_join_the_window_to_both_sides_and_touch_nothing_else():
     tl.f_bridge_edges(x, s, hf, s + hf + 1)
     tl.f_bridge_edges(y, s, hf, s + hf + 1)
     assert np.array_equal(x[: s + hf + 1], y[: s + hf + 1])
+    # a window starting 2 frames into the clip (a first block of 12 frames, hf 10): bridged from those 2
+    early = np.zeros((60, 1))
+    early[2:22] = 1.0
+    tl.f_bridge_edges(early, 12, 10, 60)
+    assert np.array_equal(early[:2], [[0.0], [0.0]]) and 0 < early[2, 0] < early[4, 0] < 1
     one = clip.copy()
     tl.f_bridge_edges(one, s, 1, 60)  # a window of 2 frames: nothing to bridge
     assert np.array_equal(one, clip)

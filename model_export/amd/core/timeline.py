@@ -70,7 +70,7 @@ motion for block 0 (normalised, (n, D), n >= 1).
      prev_motion/prev_mask/text_prev zeros, text_cur = the embedding of prompt[b-1] + JOIN_TEXT + prompt[b],
      length La+Lb, music the window of clip frames [s-La, s+Lb). Then clip[s-hf : s+hf] = pass[La-hf : La+hf]
      and the window's two edges are bridged (`f_bridge_edges`): with bf = min(B, hf - 1) (none when bf < 1),
-     a = s-hf and e = s+hf, clip[a : a+bf] = seam_blend(clip[a-3 : a], clip[a : a+bf+2]) and, in reverse time,
+     a = s-hf and e = s+hf, clip[a : a+bf] = seam_blend(clip[max(a-3, 0) : a], clip[a : a+bf+2]) and, in reverse time,
      clip[e-bf : e] = reversed(seam_blend(reversed(clip[e : min(e+3, s+frames_u)]), reversed(clip[e-bf-2 : e])))
      (the frames after the window read from unit u only: a port may place unit u+1 later). Only the window
      changes. Why: replacement inpainting leaves the pass disagreeing with the kept frames at both edges, the
@@ -385,7 +385,7 @@ def f_bridge_edges(clip: np.ndarray, s: int, hf: int, end: int) -> None:
     if bf < 1:
         return
     a, e = s - hf, s + hf
-    clip[a : a + bf] = seam_blend(clip[a - 3 : a], clip[a : a + bf + 2])
+    clip[a : a + bf] = seam_blend(clip[max(a - 3, 0) : a], clip[a : a + bf + 2])  # a >= 1: the first block >= 12
     clip[e - bf : e] = seam_blend(clip[e : min(e + 3, end)][::-1], clip[e - bf - 2 : e][::-1])[::-1]
 
 

@@ -14,6 +14,7 @@ import {
   TimelineError,
   generateTimeline,
   planUnits,
+  fBridgeEdges,
   seamBlend,
   seamInterpolate,
   textsNeeded,
@@ -153,6 +154,14 @@ describe('seamBlend and seamInterpolate', () => {
   });
   it('refuse a head too short to bridge', () => {
     expect(() => seamBlend(new Float64Array(3), new Float64Array(2), 1)).toThrow('>= 3 after');
+  });
+  it('bridge an F window that starts 2 frames into the clip from those 2 frames', () => {
+    const early = Float64Array.from({ length: 60 }, (_, k) => (k >= 2 && k < 22 ? 1 : 0));
+    fBridgeEdges(early, 12, 10, 60, 1);
+    expect(Array.from(early.subarray(0, 2))).toEqual([0, 0]);
+    expect(early[2]).toBeGreaterThan(0);
+    expect(early[4]).toBeGreaterThan(early[2]);
+    expect(early[4]).toBeLessThan(1);
   });
   it('puts n frames on the line between the two anchors, ends excluded', () => {
     const out = seamInterpolate(Float64Array.of(0), Float64Array.of(11), 10);

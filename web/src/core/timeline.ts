@@ -301,7 +301,8 @@ export function fBridgeEdges(clip: Float64Array, s: number, hf: number, end: num
   if (bf < 1) return;
   const a = s - hf;
   const e = s + hf;
-  clip.set(seamBlend(clip.subarray((a - 3) * d, a * d), clip.subarray(a * d, (a + bf + 2) * d), d), a * d);
+  const before = clip.subarray(Math.max(a - 3, 0) * d, a * d); // a >= 1: the first block has >= 12 frames
+  clip.set(seamBlend(before, clip.subarray(a * d, (a + bf + 2) * d), d), a * d);
   const after = reversedFrames(clip.subarray(e * d, Math.min(e + 3, end) * d), d);
   const tail = reversedFrames(clip.subarray((e - bf - 2) * d, e * d), d);
   clip.set(reversedFrames(seamBlend(after, tail, d), d), (e - bf) * d);
