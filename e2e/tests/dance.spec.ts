@@ -20,8 +20,8 @@ test.setTimeout(300_000);
  * probability 1 - (1 - 5/480)^17 = 16 %). The same weights at 5 steps reached 5, the model before them, 9a2a7748388d,
  * 10; at 10 steps without prompt grounding (c395f5041d35) those weights reached 7, 2d0f88945ca3 11, its parent
  * b42565589f03 7, the model without a trained slot 4. It follows a held-out dancer's own beats (BAS 0.328 vs 0.243
- * masked, results/metrics.md) but not a click track (0.242 vs 0.231), and it
- * moves too smoothly for a kinematic beat on every click. The floor is one click below the measured figure.
+ * masked, results/metrics.md) but not a click track (0.242 vs 0.231), and it moves too smoothly for a kinematic beat
+ * on every click. The floor is one click below the measured figure.
  */
 const ALIGNED_SHARE_MIN = 6 / 48;
 const BEAT_TOLERANCE_FRAMES = 2;

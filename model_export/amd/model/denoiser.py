@@ -199,7 +199,7 @@ class Denoiser(nn.Module):
         self.apply(self._init_weights)
         nn.init.normal_(self.prev_pos, std=0.02)
         nn.init.normal_(self.cur_pos, std=0.02)
-        for block in self.blocks.modules():
+        for block in self.blocks:
             if isinstance(block, Block) and block.ada is not None:  # adaLN-Zero: every block starts as the identity
                 linear = block.ada[1]
                 assert isinstance(linear, nn.Linear)
